@@ -1,0 +1,168 @@
+"""The case schema: every field a case may hold, its type, unit and allowed range.
+
+The schema is data so that validation, the documentation (``tomatodem case schema``) and the
+error messages all come from one place. A case is data, never code: strings are accepted
+only from closed sets (or, for ``meta``, as plain single-line text that no deck ever sees).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+from ..errors import CaseError
+
+LAYER_ORDER = ("pith", "xylem", "epidermis", "uniform")
+MODEL_LAYERS = {"enhanced": ("pith", "xylem", "epidermis"), "traditional": ("uniform",)}
+
+
+@dataclass(frozen=True)
+class Num:
+    """A finite number in [lo, hi]; ``lo_open``/``hi_open`` make an end exclusive."""
+
+    lo: float
+    hi: float
+    unit: str
+    doc: str
+    lo_open: bool = False
+    hi_open: bool = False
+    integer: bool = False
+
+    def range_text(self) -> str:
+        left = "(" if self.lo_open else "["
+        right = ")" if self.hi_open else "]"
+        kind = "an integer" if self.integer else "a number"
+        unit = f" {self.unit}" if self.unit else ""
+        return f"{kind} in {left}{self.lo:g}, {self.hi:g}{right}{unit}"
+
+    def check(self, field: str, value):
+        # bool is an int subclass in Python; `true` is never a valid number.
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise CaseError(field, f"expected {self.range_text()}, got {type(value).__name__} {value!r}")
+        if self.integer and not isinstance(value, int):
+            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
+        if not math.isfinite(value):
+            raise CaseError(field, f"expected {self.range_text()}, got {value!r} (not finite)")
+        too_low = value <= self.lo if self.lo_open else value < self.lo
+        too_high = value >= self.hi if self.hi_open else value > self.hi
+        if too_low or too_high:
+            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
+        return int(value) if self.integer else float(value)
+
+
+@dataclass(frozen=True)
+class Choice:
+    """One of a closed set of words."""
+
+    options: tuple[str, ...]
+    doc: str
+
+    def range_text(self) -> str:
+        return "one of " + ", ".join(repr(o) for o in self.options)
+
+    def check(self, field: str, value):
+        if not isinstance(value, str) or value not in self.options:
+            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
+        return value
+
+
+_TEXT = re.compile(r"[ -~]{0,200}")  # printable ASCII, one line
+
+
+@dataclass(frozen=True)
+class Text:
+    """Free single-line text, for humans only (it never reaches a deck)."""
+
+    doc: str
+    pattern: str | None = None
+
+    def range_text(self) -> str:
+        if self.pattern:
+            return f"text matching {self.pattern}"
+        return "printable single-line text of at most 200 characters"
+
+    def check(self, field: str, value):
+        if not isinstance(value, str) or not _TEXT.fullmatch(value):
+            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
+        if self.pattern and not re.fullmatch(self.pattern, value):
+            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
+        return value
+
+
+def _material(what: str) -> dict:
+    return {
+        "density_kg_m3": Num(1.0, 1e5, "kg/m3", f"density of {what}"),
+        "poisson_ratio": Num(0.0, 0.5, "", f"Poisson's ratio of {what}", hi_open=True),
+        "shear_modulus_Pa": Num(1e3, 1e12, "Pa", f"shear modulus of {what}"),
+    }
+
+
+def _contact(what: str) -> dict:
+    return {
+        "restitution": Num(0.0, 1.0, "", f"coefficient of restitution, {what}", lo_open=True),
+        "static_friction": Num(0.0, 10.0, "", f"static friction coefficient, {what}"),
+        "rolling_friction": Num(0.0, 10.0, "", f"rolling friction coefficient, {what}"),
+    }
+
+
+LAYER_FIELDS = {
+    "outer_radius_m": Num(0.0, 0.5, "m", "outer radius of the layer's annulus", lo_open=True),
+    "particle_diameter_m": Num(1e-5, 0.05, "m", "diameter of the layer's particles"),
+}
+
+BOND_TYPE_FIELDS = {
+    "kn_N_m3": Num(0.0, 1e16, "N/m3", "normal stiffness per unit area", lo_open=True),
+    "ks_N_m3": Num(0.0, 1e16, "N/m3", "tangential stiffness per unit area", lo_open=True),
+    "sigma_max_Pa": Num(0.0, 1e13, "Pa", "critical normal (tensile) stress", lo_open=True),
+    "tau_max_Pa": Num(0.0, 1e13, "Pa", "critical shear stress", lo_open=True),
+}
+
+# Sections with fixed fields. `layers`, the bond types inside `bonds` and `effects` are
+# tables keyed by name and are checked by the validator against the model.
+SCHEMA: dict[str, dict] = {
+    "meta": {
+        "name": Text("case name", pattern=r"[a-z0-9][a-z0-9._-]{0,63}"),
+        "description": Text("what the case models"),
+        "seed": Num(0, 2**31 - 1, "", "packing seed; same seed, same specimen", integer=True),
+    },
+    "stem": {
+        "model": Choice(tuple(MODEL_LAYERS), "enhanced: three tissue layers; traditional: one particle type"),
+        "diameter_m": Num(1e-3, 0.2, "m", "stem diameter"),
+        "length_m": Num(0.0, 1.0, "m", "stem specimen length", lo_open=True),
+    },
+    "material": _material("stem tissue"),
+    "steel": _material("blade and anvil steel"),
+    "contact": {
+        "stem_stem": _contact("stem on stem"),
+        "stem_steel": _contact("stem on steel"),
+    },
+    "bonds": {
+        "contact_radius_factor": Num(1.0, 2.0, "", "bond if centre distance < factor x (r_a + r_b)"),
+        "radius_m": Num(0.0, 0.01, "m", "bond radius R_b (the paper's x21)", lo_open=True),
+        "criterion": Choice(("stress", "force"), "stress: EDEM force+moment criterion; force: force only (YADE)"),
+        "damping_ratio": Num(0.0, 1.0, "", "viscous bond damping as a fraction of critical"),
+    },
+    "blade": {
+        "thickness_m": Num(1e-5, 0.05, "m", "blade thickness along the stem axis"),
+        "width_m": Num(1e-4, 1.0, "m", "blade extent across the stem (y)"),
+        "edge_angle_deg": Num(1.0, 180.0, "deg", "included angle of the bevelled edge; 180 = flat"),
+        "edge_radius_m": Num(0.0, 0.01, "m", "edge rounding radius; 0 = sharp"),
+    },
+    "test": {
+        "speed_m_s": Num(0.0, 10.0, "m/s", "blade speed of the physical test", lo_open=True),
+        "stroke_m": Num(0.0, 0.2, "m", "blade travel", lo_open=True),
+        "initial_gap_m": Num(0.0, 0.01, "m", "blade edge above the stem top at t = 0"),
+        "slot_clearance_m": Num(0.0, 0.01, "m", "anvil slot width minus blade thickness"),
+    },
+    "fidelity": {
+        "preset": Choice(("quick", "paper"), "quick: a stem segment around the cut; paper: full length"),
+        "segment_length_m": Num(0.0, 1.0, "m", "simulated stem length at quick fidelity", lo_open=True),
+        "speedup": Num(1.0, 1e5, "", "quasi-static acceleration of the blade (x real speed)"),
+        "timestep_safety": Num(0.0, 1.0, "", "time step as a fraction of the stable limit", lo_open=True),
+        "output_interval_s": Num(0.0, 10.0, "s", "history sampling interval in physical test time", lo_open=True),
+    },
+}
+
+# Each effect is a named table of its own parameters; the diagnosis issue fills this catalog.
+EFFECTS: dict[str, dict] = {}

@@ -1,0 +1,153 @@
+"""Turn a parsed TOML document into a checked, canonical case dictionary.
+
+Every refusal is a CaseError naming the dotted field and the allowed range. Unknown keys are
+refused too: a misspelt field silently falling back to a default is how calibrations go wrong.
+"""
+
+from __future__ import annotations
+
+from ..errors import CaseError
+from .schema import BOND_TYPE_FIELDS, EFFECTS, LAYER_FIELDS, LAYER_ORDER, MODEL_LAYERS, SCHEMA
+
+# Relative tolerance for "the outermost layer ends at the stem surface".
+_SURFACE_RTOL = 1e-9
+
+
+def _table(field: str, value) -> dict:
+    if not isinstance(value, dict):
+        raise CaseError(field, f"expected a table, got {type(value).__name__} {value!r}")
+    return value
+
+
+def _fields(prefix: str, spec: dict, doc: dict, extra: tuple[str, ...] = ()) -> dict:
+    """Check the fixed fields of one table; ``extra`` names sub-tables handled by the caller."""
+    doc = _table(prefix, doc)
+    for key in doc:
+        if key not in spec and key not in extra:
+            allowed = ", ".join(list(spec) + list(extra))
+            raise CaseError(f"{prefix}.{key}", f"unknown field; allowed here: {allowed}")
+    out = {}
+    for key, rule in spec.items():
+        field = f"{prefix}.{key}"
+        if key not in doc:
+            raise CaseError(field, f"missing; expected {_describe(rule)}")
+        out[key] = _fields(field, rule, doc[key]) if isinstance(rule, dict) else rule.check(field, doc[key])
+    return out
+
+
+def _describe(rule) -> str:
+    return "a table" if isinstance(rule, dict) else rule.range_text()
+
+
+def bond_type_names(layer_names: tuple[str, ...]) -> tuple[str, ...]:
+    """Bond types are same-layer pairs and pairs of adjacent layers, inner layer first."""
+    names = []
+    for i, name in enumerate(layer_names):
+        names.append(f"{name}_{name}")
+        if i + 1 < len(layer_names):
+            names.append(f"{name}_{layer_names[i + 1]}")
+    return tuple(names)
+
+
+def _layers(model: str, doc, diameter: float) -> dict:
+    doc = _table("layers", doc)
+    expected = MODEL_LAYERS[model]
+    for name in doc:
+        if name not in LAYER_ORDER:
+            raise CaseError(f"layers.{name}", f"unknown layer; allowed: {', '.join(LAYER_ORDER)}")
+        if name not in expected:
+            raise CaseError(f"layers.{name}", f"not a layer of the {model!r} model, which has: {', '.join(expected)}")
+    out = {}
+    inner = 0.0
+    for name in expected:
+        field = f"layers.{name}"
+        if name not in doc:
+            raise CaseError(field, f"missing; the {model!r} model needs layers {', '.join(expected)}")
+        layer = _fields(field, LAYER_FIELDS, doc[name])
+        outer, dp = layer["outer_radius_m"], layer["particle_diameter_m"]
+        if outer <= inner:
+            raise CaseError(f"{field}.outer_radius_m",
+                            f"expected a value above the inner layer's outer radius {inner:g} m (layers must be ordered outwards and not overlap), got {outer:g}")
+        # The innermost layer is a disc: its "thickness" is the radius, a particle must fit across it.
+        if outer - inner < dp:
+            raise CaseError(f"{field}.particle_diameter_m",
+                            f"expected at most the layer thickness {outer - inner:g} m, got {dp:g}")
+        out[name] = {"inner_radius_m": inner, **layer}
+        inner = outer
+    surface = diameter / 2
+    if abs(inner - surface) > _SURFACE_RTOL * surface:
+        last = expected[-1]
+        raise CaseError(f"layers.{last}.outer_radius_m",
+                        f"expected the stem radius stem.diameter_m/2 = {surface:g} m, got {inner:g}")
+    return out
+
+
+def _bonds(layer_names: tuple[str, ...], doc) -> dict:
+    types = bond_type_names(layer_names)
+    out = _fields("bonds", SCHEMA["bonds"], doc, extra=types)
+    for key in doc:
+        if key not in SCHEMA["bonds"] and key not in types:
+            raise CaseError(f"bonds.{key}", f"unknown bond type; this model has: {', '.join(types)}")
+    for t in types:
+        if t not in doc:
+            raise CaseError(f"bonds.{t}", f"missing; this model's bond types are {', '.join(types)}")
+        out[t] = _fields(f"bonds.{t}", BOND_TYPE_FIELDS, doc[t])
+    return out
+
+
+def _effects(doc) -> dict:
+    doc = _table("effects", doc)
+    out = {}
+    for name, params in doc.items():
+        if name not in EFFECTS:
+            allowed = ", ".join(EFFECTS) or "none are defined yet"
+            raise CaseError(f"effects.{name}", f"unknown effect; allowed: {allowed}")
+        out[name] = _fields(f"effects.{name}", EFFECTS[name], params)
+    return out
+
+
+def validate(doc: dict) -> dict:
+    """The canonical case: sections in schema order, layers inside-out, all numbers floats."""
+    doc = _table("case", doc)
+    known = set(SCHEMA) | {"layers", "effects"}
+    for key in doc:
+        if key not in known:
+            raise CaseError(key, f"unknown section; allowed: {', '.join(sorted(known))}")
+    out = {}
+    for section in ("meta", "stem"):
+        if section not in doc:
+            raise CaseError(section, "missing section")
+        out[section] = _fields(section, SCHEMA[section], doc[section])
+    if "layers" not in doc:
+        raise CaseError("layers", "missing section")
+    out["layers"] = _layers(out["stem"]["model"], doc["layers"], out["stem"]["diameter_m"])
+    for section in ("material", "steel", "contact"):
+        if section not in doc:
+            raise CaseError(section, "missing section")
+        out[section] = _fields(section, SCHEMA[section], doc[section])
+    if "bonds" not in doc:
+        raise CaseError("bonds", "missing section")
+    out["bonds"] = _bonds(tuple(out["layers"]), doc["bonds"])
+    for section in ("blade", "test", "fidelity"):
+        if section not in doc:
+            raise CaseError(section, "missing section")
+        out[section] = _fields(section, SCHEMA[section], doc[section])
+    out["effects"] = _effects(doc.get("effects", {}))
+    _cross_checks(out)
+    return out
+
+
+def _cross_checks(case: dict) -> None:
+    largest = max(layer["particle_diameter_m"] for layer in case["layers"].values())
+    if case["stem"]["length_m"] < largest:
+        raise CaseError("stem.length_m", f"expected at least the largest particle diameter {largest:g} m, got {case['stem']['length_m']:g}")
+    seg = case["fidelity"]["segment_length_m"]
+    if seg > case["stem"]["length_m"]:
+        raise CaseError("fidelity.segment_length_m", f"expected at most stem.length_m = {case['stem']['length_m']:g} m, got {seg:g}")
+    if seg < 2 * largest:
+        raise CaseError("fidelity.segment_length_m", f"expected at least two of the largest particles, {2 * largest:g} m, got {seg:g}")
+    blade = case["blade"]
+    if blade["edge_radius_m"] > blade["thickness_m"] / 2:
+        raise CaseError("blade.edge_radius_m", f"expected at most half the blade thickness, {blade['thickness_m'] / 2:g} m, got {blade['edge_radius_m']:g}")
+    if blade["width_m"] < case["stem"]["diameter_m"]:
+        raise CaseError("blade.width_m", f"expected at least the stem diameter {case['stem']['diameter_m']:g} m, got {blade['width_m']:g}")

@@ -1,0 +1,32 @@
+# Builds build/liggghts-tomatodem (repo root): Debian's libliggghts.so plus the project's
+# fix styles, registered at run time by main.cpp.
+#
+# -O2 without -march/-mtune=native and without -ffast-math: the binary must give
+# bit-identical results on every x86-64 machine of the same kind (no FMA contraction,
+# no ISA-dependent vectorisation, IEEE semantics kept).
+
+ROOT     := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))/../..)
+BUILD    := $(ROOT)/build
+TARGET   := $(BUILD)/liggghts-tomatodem
+SRCDIR   := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
+
+CXX      := mpicxx
+CXXFLAGS := -DOMPI_SKIP_MPICXX -O2 -std=c++11 -Wall -Wextra -Wno-unused-parameter -isystem /usr/include/liggghts
+LDLIBS   := -lliggghts
+
+SOURCES  := $(SRCDIR)/main.cpp $(wildcard $(SRCDIR)/fix_*.cpp)
+HEADERS  := $(wildcard $(SRCDIR)/*.h)
+# Identifies the build in `liggghts-tomatodem --version`: hash of every input that
+# shapes the binary, in a fixed order, so equal sources give an equal stamp.
+STAMPED  := $(sort $(SOURCES) $(HEADERS)) $(SRCDIR)/Makefile
+SRC_SHA  := $(shell cat $(STAMPED) | sha256sum | cut -c1-64)
+
+.PHONY: all clean
+all: $(TARGET)
+
+$(TARGET): $(SOURCES) $(HEADERS) $(SRCDIR)/Makefile
+	@mkdir -p $(BUILD)
+	$(CXX) $(CXXFLAGS) -DTOMATODEM_SOURCE_SHA256='"$(SRC_SHA)"' -o $@ $(SOURCES) $(LDLIBS)
+
+clean:
+	rm -f $(TARGET)

@@ -1,0 +1,1 @@
+"""Design of experiments: two-level screens, steepest ascent, Box-Behnken, ANOVA, plots."""

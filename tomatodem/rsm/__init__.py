@@ -1,0 +1,1 @@
+"""Response surfaces: second-order fits, solving for a target, desirability."""

@@ -1,0 +1,124 @@
+"""Effects and ANOVA of a two-level screen; Lenth's pseudo standard error when no df are left.
+
+With -1/+1 coding an effect is the mean response at high minus the mean at low, i.e. twice
+the regression coefficient; for an orthogonal design its SS is N * coefficient^2.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from ..errors import CaseError
+from .linear import fit_linear
+
+CODED_NAME = re.compile(r"^X\d+$")
+
+
+def coded_factor_columns(df: pd.DataFrame, factors: list[str] | None = None) -> list[str]:
+    """The coded factor columns: those given, or every column named X<number>."""
+    if factors is None:
+        factors = [c for c in df.columns if CODED_NAME.match(str(c))]
+        if not factors:
+            raise CaseError("factors", "no columns named X1, X2, ...; name them with --factors")
+    missing = [f for f in factors if f not in df.columns]
+    if missing:
+        raise CaseError("factors", f"not in the table: {', '.join(missing)}; columns: {', '.join(map(str, df.columns))}")
+    return list(factors)
+
+
+def response_column(df: pd.DataFrame, response: str) -> np.ndarray:
+    if response not in df.columns:
+        raise CaseError("response", f"no column {response!r}; columns: {', '.join(map(str, df.columns))}")
+    y = pd.to_numeric(df[response], errors="coerce").to_numpy(dtype=float)
+    if not np.isfinite(y).all():
+        raise CaseError("response", f"column {response!r} must hold finite numbers in every row")
+    return y
+
+
+def lenth(effects: np.ndarray) -> dict:
+    """Lenth (1989): PSE, margin of error ME and simultaneous margin SME at alpha = 0.05.
+
+    t = effect / PSE is referred to a t distribution with m/3 degrees of freedom.
+    """
+    effects = np.asarray(effects, dtype=float)
+    m = len(effects)
+    if m < 3:
+        raise CaseError("factors", f"Lenth's method needs at least 3 effects, got {m}")
+    a = np.abs(effects)
+    s0 = 1.5 * np.median(a)
+    pse = 1.5 * np.median(a[a < 2.5 * s0]) if np.any(a < 2.5 * s0) else s0
+    d = m / 3.0
+    gamma = (1 + 0.95 ** (1 / m)) / 2
+    t = effects / pse if pse > 0 else np.full(m, np.nan)
+    return {
+        "pse": float(pse),
+        "df": d,
+        "me": float(stats.t.ppf(0.975, d) * pse),
+        "sme": float(stats.t.ppf(gamma, d) * pse),
+        "t": t,
+        "p": 2 * stats.t.sf(np.abs(t), d),
+    }
+
+
+@dataclass(frozen=True)
+class ScreenAnalysis:
+    method: str               # "anova" (residual df > 0) or "lenth" (saturated)
+    threshold: float
+    table: pd.DataFrame       # per factor: effect, coefficient, sum_sq, df, mean_sq, F, t, p, significant
+    model: dict               # the Model row (anova) or None-like values (lenth)
+    residual: dict
+    pse: float | None
+
+    @property
+    def significant(self) -> list[str]:
+        return self.table.loc[self.table["significant"], "term"].tolist()
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.method,
+            "threshold": self.threshold,
+            "significant": self.significant,
+            "model": self.model,
+            "residual": self.residual,
+            "lenth_pse": self.pse,
+            "terms": self.table.to_dict(orient="records"),
+        }
+
+
+def analyse_screen(df: pd.DataFrame, response: str, factors: list[str] | None = None,
+                   threshold: float = 0.01) -> ScreenAnalysis:
+    """Main-effects ANOVA of a two-level screen (partial SS; equal to sequential when orthogonal)."""
+    if not (0 < threshold < 1):
+        raise CaseError("threshold", f"must be in (0, 1), got {threshold}")
+    factors = coded_factor_columns(df, factors)
+    x = df[factors].apply(pd.to_numeric, errors="coerce").to_numpy(dtype=float)
+    bad = [f for j, f in enumerate(factors) if not np.isin(x[:, j], (-1.0, 1.0)).all()]
+    if bad:
+        raise CaseError("factors", f"two-level columns must hold only -1 and +1: {', '.join(bad)}")
+    y = response_column(df, response)
+    fit = fit_linear(factors, x, y)
+    coef = fit.coefficients[1:]
+    table = pd.DataFrame({"term": factors, "effect": 2 * coef, "coefficient": coef})
+    if fit.df_residual > 0:
+        anova = fit.anova("partial")
+        terms = anova.set_index("term").loc[factors]
+        for col in ("sum_sq", "df", "mean_sq", "F", "p"):
+            table[col] = terms[col].to_numpy()
+        model = anova.iloc[0].drop("term").to_dict()
+        residual = anova.iloc[-1].drop("term").to_dict()
+        method, pse = "anova", None
+    else:
+        result = lenth(table["effect"].to_numpy())
+        table["sum_sq"] = len(y) * coef**2
+        table["t"] = result["t"]
+        table["p"] = result["p"]
+        model = {"sum_sq": fit.sst, "df": fit.df_model}
+        residual = {"sum_sq": 0.0, "df": 0}
+        method, pse = "lenth", result["pse"]
+    table["significant"] = table["p"] < threshold
+    return ScreenAnalysis(method, threshold, table, model, residual, pse)

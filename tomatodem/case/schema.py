@@ -34,7 +34,8 @@ class Num:
         right = ")" if self.hi_open else "]"
         kind = "an integer" if self.integer else "a number"
         unit = f" {self.unit}" if self.unit else ""
-        return f"{kind} in {left}{self.lo:g}, {self.hi:g}{right}{unit}"
+        fmt = (lambda v: str(int(v))) if self.integer else (lambda v: f"{v:g}")
+        return f"{kind} in {left}{fmt(self.lo)}, {fmt(self.hi)}{right}{unit}"
 
     def check(self, field: str, value):
         # bool is an int subclass in Python; `true` is never a valid number.

@@ -84,10 +84,11 @@ def _layers(model: str, doc, diameter: float) -> dict:
 
 def _bonds(layer_names: tuple[str, ...], doc) -> dict:
     types = bond_type_names(layer_names)
-    out = _fields("bonds", SCHEMA["bonds"], doc, extra=types)
-    for key in doc:
+    for key in _table("bonds", doc):
         if key not in SCHEMA["bonds"] and key not in types:
-            raise CaseError(f"bonds.{key}", f"unknown bond type; this model has: {', '.join(types)}")
+            what = "unknown bond type" if isinstance(doc[key], dict) else "unknown field"
+            raise CaseError(f"bonds.{key}", f"{what}; this model's bond types are {', '.join(types)}; fields: {', '.join(SCHEMA['bonds'])}")
+    out = _fields("bonds", SCHEMA["bonds"], doc, extra=types)
     for t in types:
         if t not in doc:
             raise CaseError(f"bonds.{t}", f"missing; this model's bond types are {', '.join(types)}")

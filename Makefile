@@ -1,0 +1,46 @@
+# tomatodem: everything a bare Debian 12 machine (as root) needs, then tests or a calibration.
+# `make setup` is idempotent: each step is skipped when its result is already there.
+
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+# Debian's python3.11 runs the YADE scripts (the venv's interpreter cannot import yade).
+APT_PACKAGES := liggghts libliggghts-dev libopenmpi-dev openmpi-bin yade python3.11 g++ make
+LAUNCHER := build/liggghts-tomatodem
+JOBS ?= $(shell nproc)
+
+.PHONY: setup apt venv launcher test calibrate bench clean
+
+setup: apt venv launcher
+
+apt:
+	@missing=$$(for p in $(APT_PACKAGES); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q '^install ok installed' || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages:" $$missing; \
+	  if [ "$$(id -u)" != 0 ]; then echo "error: need root to install $$missing (or install them yourself)" >&2; exit 1; fi; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing >/dev/null; \
+	fi
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	touch $@
+
+launcher: apt
+	$(MAKE) -s -C solvers/liggghts
+
+test: setup
+	$(PY) -m pytest -q -n 2 --dist loadfile tests
+
+calibrate: setup
+	$(VENV)/bin/tomatodem calibrate --case paper-enhanced --solver liggghts --fidelity quick --jobs $(JOBS)
+
+bench: setup
+	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+clean:
+	rm -rf build

@@ -1,0 +1,63 @@
+"""`tomatodem case`: show, validate and document cases."""
+
+import click
+
+from ..case import builtin_names, load_case
+from ..case.factors import FACTORS
+from ..case.schema import BOND_TYPE_FIELDS, EFFECTS, LAYER_FIELDS, SCHEMA
+from ._output import emit, json_option
+
+
+@click.group()
+def case():
+    """Show, validate and document case files."""
+
+
+@case.command()
+@click.argument("name_or_file")
+@json_option
+def show(name_or_file, as_json):
+    """Print a case (built-in name or TOML file), validated and in canonical form."""
+    c = load_case(name_or_file)
+    emit({"digest": c.digest, "case": c.to_dict()}, as_json, text=c.to_toml())
+
+
+@case.command()
+@click.argument("file")
+@json_option
+def validate(file, as_json):
+    """Check a case file; exit 2 naming the first bad field."""
+    c = load_case(file)
+    emit({"valid": True, "name": c.meta.name, "digest": c.digest}, as_json,
+         text=f"{file}: valid ({c.meta.name}, digest {c.digest[:12]})")
+
+
+@case.command("list")
+@json_option
+def list_(as_json):
+    """The built-in cases."""
+    names = builtin_names()
+    emit({"builtin": names}, as_json, text="\n".join(names))
+
+
+def _rows(prefix, spec):
+    for key, rule in spec.items():
+        if isinstance(rule, dict):
+            yield from _rows(f"{prefix}{key}.", rule)
+        else:
+            yield {"field": f"{prefix}{key}", "allowed": rule.range_text(), "doc": rule.doc}
+
+
+@case.command()
+@json_option
+def schema(as_json):
+    """Every case field with its unit, allowed range and meaning."""
+    rows = list(_rows("", SCHEMA))
+    rows += list(_rows("layers.<layer>.", LAYER_FIELDS))
+    rows += list(_rows("bonds.<type>.", BOND_TYPE_FIELDS))
+    for name, spec in EFFECTS.items():
+        rows += list(_rows(f"effects.{name}.", spec))
+    factors = [{"code": f.code, "field": f.field, "label": f.label, "unit": f.unit} for f in FACTORS.values()]
+    text = "\n".join(f"{r['field']:<40} {r['allowed']:<45} {r['doc']}" for r in rows)
+    text += "\n\nCalibration factors:\n" + "\n".join(f"{f['code']:<4} {f['field']:<36} {f['label']}" for f in factors)
+    emit({"fields": rows, "factors": factors}, as_json, text=text)

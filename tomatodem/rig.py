@@ -1,0 +1,165 @@
+"""The shear-test rig, solver-neutral: blade and anvil surfaces as triangles, and the
+blade's kinematics. Both backends draw the same triangles (LIGGGHTS as STL meshes, YADE as
+facets), so the two solvers cut the same stem with the same tools.
+
+Frame (the specimen's): stem axis along x centred on x = 0, resting on the plane z = 0.
+The anvil is two steel blocks with their top faces at z = 0 and a slot |x| < s/2 between
+them (s = blade thickness + clearance). The blade is a plate normal to x, centred on x = 0,
+its edge down, descending through the slot (double shear at the two slot edges).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# Margins (m): room around the stem so no particle meets an open edge of a surface.
+ANVIL_END_MARGIN_M = 1.0e-3
+SLOT_FLOOR_BELOW_STROKE_M = 2.0e-3
+BOX_MARGIN_M = 2.0e-3
+MAX_TRIANGLE_EDGE_M = 2.0e-3
+ARC_SEGMENTS = 8
+
+
+def fillet(points: np.ndarray, index: int, radius: float, segments: int = ARC_SEGMENTS) -> np.ndarray:
+    """Replace the corner ``points[index]`` of a 2-D polyline by a circular arc of ``radius``
+    tangent to both of its segments."""
+    p, a, b = points[index], points[index - 1], points[index + 1]
+    u = (a - p) / np.linalg.norm(a - p)
+    v = (b - p) / np.linalg.norm(b - p)
+    half = 0.5 * math.acos(float(np.clip(u @ v, -1.0, 1.0)))
+    tangent_len = radius / math.tan(half)
+    if tangent_len > min(np.linalg.norm(a - p), np.linalg.norm(b - p)):
+        raise ValueError("fillet radius too large for the corner's segments")
+    bisector = (u + v) / np.linalg.norm(u + v)
+    centre = p + bisector * (radius / math.sin(half))
+    start, end = p + u * tangent_len, p + v * tangent_len
+    a0 = math.atan2(*(start - centre)[::-1])
+    a1 = math.atan2(*(end - centre)[::-1])
+    sweep = (a1 - a0 + math.pi) % (2 * math.pi) - math.pi  # the short way round
+    angles = a0 + sweep * np.linspace(0.0, 1.0, segments + 1)
+    arc = centre + radius * np.column_stack([np.cos(angles), np.sin(angles)])
+    return np.vstack([points[:index], arc, points[index + 1:]])
+
+
+def blade_profile(thickness: float, edge_angle_deg: float, edge_radius: float, height: float) -> np.ndarray:
+    """The blade's cross-section (x, z) as an open polyline from top-left to top-right,
+    its lowest point at z = 0. 180 degrees is a flat-bottomed blade."""
+    half_t = thickness / 2
+    alpha = math.radians(edge_angle_deg) / 2
+    if edge_angle_deg >= 180.0:
+        pts = np.array([[-half_t, height], [-half_t, 0.0], [half_t, 0.0], [half_t, height]])
+        corners = [2, 1]  # later index first so earlier indices stay valid
+    else:
+        bevel = half_t / math.tan(alpha)
+        pts = np.array([[-half_t, height], [-half_t, bevel], [0.0, 0.0], [half_t, bevel], [half_t, height]])
+        corners = [2]
+    if edge_radius > 0:
+        for index in corners:
+            pts = fillet(pts, index, edge_radius)
+    pts[:, 1] -= pts[:, 1].min()
+    return pts
+
+
+def _grid(n: int) -> np.ndarray:
+    return np.linspace(0.0, 1.0, n + 1)
+
+
+def quad_triangles(p0, p1, p3, max_edge: float = MAX_TRIANGLE_EDGE_M) -> np.ndarray:
+    """Triangles covering the parallelogram p0, p1, p0 + (p3 - p0) + (p1 - p0), p3,
+    subdivided so no edge along a side is longer than ``max_edge``."""
+    p0, p1, p3 = (np.asarray(p, float) for p in (p0, p1, p3))
+    e1, e2 = p1 - p0, p3 - p0
+    n1 = max(1, math.ceil(np.linalg.norm(e1) / max_edge))
+    n2 = max(1, math.ceil(np.linalg.norm(e2) / max_edge))
+    tris = []
+    for s0, s1 in zip(_grid(n1)[:-1], _grid(n1)[1:]):
+        for t0, t1 in zip(_grid(n2)[:-1], _grid(n2)[1:]):
+            a, b = p0 + s0 * e1 + t0 * e2, p0 + s1 * e1 + t0 * e2
+            c, d = p0 + s1 * e1 + t1 * e2, p0 + s0 * e1 + t1 * e2
+            tris += [(a, b, c), (a, c, d)]
+    return np.array(tris)
+
+
+def blade_triangles(profile: np.ndarray, width: float, tip_z: float) -> np.ndarray:
+    """The blade surface: the profile extruded along y over ``width``, tip at ``tip_z``."""
+    tris = []
+    for (x0, z0), (x1, z1) in zip(profile[:-1], profile[1:]):
+        tris.append(quad_triangles((x0, -width / 2, z0 + tip_z), (x1, -width / 2, z1 + tip_z),
+                                   (x0, width / 2, z0 + tip_z)))
+    return np.concatenate(tris)
+
+
+def anvil_triangles(slot: float, half_length: float, width: float, depth: float) -> np.ndarray:
+    """Two block tops at z = 0 (|x| from slot/2 to half_length), the slot walls down to
+    z = -depth and the slot floor."""
+    s, w = slot / 2, width / 2
+    faces = [
+        ((s, -w, 0.0), (half_length, -w, 0.0), (s, w, 0.0)),
+        ((-half_length, -w, 0.0), (-s, -w, 0.0), (-half_length, w, 0.0)),
+        ((s, -w, -depth), (s, -w, 0.0), (s, w, -depth)),
+        ((-s, -w, 0.0), (-s, -w, -depth), (-s, w, 0.0)),
+        ((-s, -w, -depth), (s, -w, -depth), (-s, w, -depth)),
+    ]
+    return np.concatenate([quad_triangles(*f) for f in faces])
+
+
+@dataclass(frozen=True)
+class Rig:
+    blade: np.ndarray             # (T, 3, 3) triangles at t = 0, m
+    anvil: np.ndarray             # (T, 3, 3) triangles, fixed
+    blade_velocity_m_s: float     # simulated blade speed (test speed x speed-up), along -z
+    tip_z0_m: float               # blade edge height at t = 0
+    dt_s: float
+    n_steps: int
+    output_every: int             # steps between history samples
+    box_lo: tuple[float, float, float]
+    box_hi: tuple[float, float, float]
+
+    @property
+    def sim_duration_s(self) -> float:
+        return self.n_steps * self.dt_s
+
+
+def build_rig(case, specimen, dt_s: float) -> Rig:
+    blade, test, fid = case.blade, case.test, case.fidelity
+    radius = specimen.diameter_m / 2
+    tip_z0 = 2 * radius + test.initial_gap_m
+    height = tip_z0 + test.stroke_m  # blade sides stay above the stem for the whole stroke
+    profile = blade_profile(blade.thickness_m, blade.edge_angle_deg, blade.edge_radius_m, height)
+    slot = blade.thickness_m + test.slot_clearance_m
+    half_length = specimen.length_m / 2 + ANVIL_END_MARGIN_M
+    depth = max(test.stroke_m - tip_z0, 0.0) + SLOT_FLOOR_BELOW_STROKE_M
+    velocity = test.speed_m_s * fid.speedup
+    n_steps = math.ceil(test.stroke_m / velocity / dt_s)
+    output_every = max(1, round(fid.output_interval_s / fid.speedup / dt_s))
+    m = BOX_MARGIN_M
+    return Rig(
+        blade=blade_triangles(profile, blade.width_m, tip_z0),
+        anvil=anvil_triangles(slot, half_length, blade.width_m, depth),
+        blade_velocity_m_s=velocity,
+        tip_z0_m=tip_z0,
+        dt_s=dt_s,
+        n_steps=n_steps,
+        output_every=output_every,
+        box_lo=(-half_length - m, -blade.width_m / 2 - m, -depth - m),
+        box_hi=(half_length + m, blade.width_m / 2 + m, tip_z0 + float(profile[:, 1].max()) + m),
+    )
+
+
+def write_stl(path, triangles: np.ndarray, name: str) -> None:
+    """ASCII STL (what LIGGGHTS' mesh/surface reads); normals from the vertex order."""
+    lines = [f"solid {name}"]
+    for tri in triangles:
+        n = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+        n = n / np.linalg.norm(n)
+        lines.append(f"  facet normal {n[0]:.9e} {n[1]:.9e} {n[2]:.9e}")
+        lines.append("    outer loop")
+        lines += [f"      vertex {v[0]:.9e} {v[1]:.9e} {v[2]:.9e}" for v in tri]
+        lines.append("    endloop")
+        lines.append("  endfacet")
+    lines.append(f"endsolid {name}")
+    with open(path, "w", encoding="ascii") as fh:
+        fh.write("\n".join(lines) + "\n")

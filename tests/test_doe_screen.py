@@ -7,7 +7,8 @@ import pandas as pd
 import pytest
 
 from tomatodem import reference
-from tomatodem.doe.screen import Effect, FractionalFactorial, coded_to_natural, default_generators
+from tomatodem.doe.levels import coded_to_natural
+from tomatodem.doe.screen import Effect, FractionalFactorial, default_generators
 from tomatodem.errors import CaseError
 
 

@@ -200,20 +200,3 @@ class FractionalFactorial:
 def _lex(mask: int) -> list[int]:
     return [i for i in range(mask.bit_length()) if mask >> i & 1]
 
-
-def coded_to_natural(coded: pd.DataFrame, centres: dict[str, float], half_range: float = 0.2) -> pd.DataFrame:
-    """Natural levels x = centre * (1 + half_range * X) for the coded columns named in ``centres``.
-
-    Relative half-range, as the paper's +-20 % screen (Table 1 centres, reference/); the
-    case module's ``case.factors.to_natural`` is the same mapping for one value.
-    """
-    if not (0 < half_range < 1):
-        raise CaseError("half_range", f"must be in (0, 1), got {half_range}")
-    out = pd.DataFrame(index=coded.index)
-    for name, centre in centres.items():
-        if name not in coded.columns:
-            raise CaseError("centres", f"no coded column {name!r} in the design")
-        if not math.isfinite(centre) or centre == 0:
-            raise CaseError(f"centres.{name}", f"must be finite and non-zero, got {centre}")
-        out[name] = centre * (1.0 + half_range * coded[name].to_numpy(dtype=float))
-    return out

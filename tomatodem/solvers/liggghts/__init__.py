@@ -1,0 +1,7 @@
+"""LIGGGHTS backend: Debian's LIGGGHTS plus the project's bond fix (solvers/liggghts)."""
+
+from .profile import LiggghtsProfile
+from .template import LiggghtsTemplate
+
+TEMPLATE = LiggghtsTemplate()
+PROFILE = LiggghtsProfile()

@@ -1,0 +1,117 @@
+"""The LIGGGHTS shear-test deck: writes a runnable folder, reads its outputs back.
+
+Folder contents: deck.lmp (rendered from templates/liggghts/shear.lmp.j2), particles.data
+(read_data format of atom_style sphere), bonds.txt (fix tomatodem/bond), blade.stl and
+anvil.stl (from tomatodem.rig), run.json (metadata). Outputs: history.txt (fix print),
+breaks.csv (bond break events), log.liggghts.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ... import history as hist
+from ...errors import SolverError
+from ...rig import build_rig, write_stl
+from ...timestep import time_step
+from ..base import History
+from ..render import num, render
+from .bondfile import write_bond_file
+
+HISTORY_FILE = "history.txt"
+BREAKS_FILE = "breaks.csv"
+
+
+def youngs_modulus(shear_modulus_Pa: float, poisson_ratio: float) -> float:
+    """The paper's Eq. 1 solved for E."""
+    return 2.0 * shear_modulus_Pa * (1.0 + poisson_ratio)
+
+
+def pair_matrix(n_stem: int, stem_stem: float, stem_steel: float) -> list[float]:
+    """Row-major per-type-pair values: stem types 1..n_stem, steel last."""
+    n = n_stem + 1
+    return [stem_steel if (i == n - 1 or j == n - 1) else stem_stem for i in range(n) for j in range(n)]
+
+
+def write_particles(path: Path, specimen, box_lo, box_hi, density: float) -> None:
+    n = len(specimen.radii)
+    n_types = len(specimen.layer_names) + 1
+    lines = ["LIGGGHTS data file written by tomatodem", "",
+             f"{num(n)} atoms", f"{num(n_types)} atom types", ""]
+    for lo, hi, axis in zip(box_lo, box_hi, "xyz"):
+        lines.append(f"{num(float(lo))} {num(float(hi))} {axis}lo {axis}hi")
+    lines += ["", "Atoms", ""]
+    types = specimen.layer.astype(np.int64) + 1
+    for k in range(n):
+        x, y, z = specimen.positions[k]
+        lines.append(f"{k + 1} {types[k]} {num(2.0 * float(specimen.radii[k]))} {num(density)} "
+                     f"{num(float(x))} {num(float(y))} {num(float(z))}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+class LiggghtsTemplate:
+    solver = "liggghts"
+
+    def write(self, case, specimen, directory: Path, bonded: bool = True) -> list[str]:
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        step = time_step(case, specimen)
+        rig = build_rig(case, specimen, step["dt_s"])
+        mat, steel, contact = case.material, case.steel, case.contact
+        n_stem = len(specimen.layer_names)
+        write_particles(directory / "particles.data", specimen, rig.box_lo, rig.box_hi, mat.density_kg_m3)
+        files = ["particles.data"]
+        if bonded:
+            ids = specimen.bonds.astype(np.int64) + 1
+            write_bond_file(directory / "bonds.txt", ids[:, 0], ids[:, 1], specimen.bond_type.astype(np.int64) + 1,
+                            specimen.bond_kn, specimen.bond_ks, specimen.bond_sigma, specimen.bond_tau,
+                            specimen.bond_radius)
+            files.append("bonds.txt")
+        write_stl(directory / "blade.stl", rig.blade, "blade")
+        write_stl(directory / "anvil.stl", rig.anvil, "anvil")
+        files += ["blade.stl", "anvil.stl"]
+        e_stem = youngs_modulus(mat.shear_modulus_Pa, mat.poisson_ratio)
+        e_steel = youngs_modulus(steel.shear_modulus_Pa, steel.poisson_ratio)
+        deck = render(
+            "liggghts/shear.lmp.j2",
+            n_stem_types=n_stem, steel_type=n_stem + 1, n_types=n_stem + 1,
+            youngs=[e_stem] * n_stem + [e_steel],
+            poisson=[mat.poisson_ratio] * n_stem + [steel.poisson_ratio],
+            restitution=pair_matrix(n_stem, contact.stem_stem.restitution, contact.stem_steel.restitution),
+            friction=pair_matrix(n_stem, contact.stem_stem.static_friction, contact.stem_steel.static_friction),
+            rolling=pair_matrix(n_stem, contact.stem_stem.rolling_friction, contact.stem_steel.rolling_friction),
+            skin=float(specimen.radii.min()),
+            dt=step["dt_s"], blade_velocity=rig.blade_velocity_m_s,
+            bonded=bonded, criterion=case.bonds.criterion, damping=case.bonds.damping_ratio,
+            output_every=rig.output_every, thermo_every=max(rig.n_steps // 20, 1), n_steps=rig.n_steps,
+        )
+        (directory / "deck.lmp").write_text(deck)
+        files.append("deck.lmp")
+        meta = hist.run_meta(case, specimen, step, rig)
+        meta.update(solver=self.solver, bonded=bonded)
+        files.append(hist.write_meta(directory, meta))
+        return files
+
+    def read(self, directory: Path) -> History:
+        directory = Path(directory)
+        meta = hist.read_meta(directory)
+        path = directory / HISTORY_FILE
+        if not path.exists():
+            raise SolverError(f"{path} is missing: the run did not start its output")
+        data = np.loadtxt(path, comments="#", ndmin=2)
+        if data.size == 0:
+            raise SolverError(f"{path} holds no samples")
+        atoms = data[:, 4]
+        if np.any(atoms != meta["particles"]):
+            raise SolverError(f"particles lost: {meta['particles']} at start, {int(atoms.min())} at the end")
+        history = hist.from_steps(meta, data[:, 0], data[:, 1], data[:, 2], data[:, 3])
+        hist.check_sane(history)
+        return history
+
+    @staticmethod
+    def read_breaks(directory: Path) -> pd.DataFrame:
+        path = Path(directory) / BREAKS_FILE
+        return pd.read_csv(path) if path.exists() else pd.DataFrame()

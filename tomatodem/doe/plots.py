@@ -42,7 +42,7 @@ def half_normal_plot(names, effects, significant, path: str | Path, title: str =
 
 
 def surface_plot(predict, names: tuple[str, str], fixed: dict, path: str | Path, title: str = "",
-                 n: int = 41) -> Path:
+                 label: str = "response", n: int = 41) -> Path:
     """Contours of ``predict`` over two coded factors in [-1, 1]^2, others held at ``fixed``.
 
     ``predict`` takes a dict of coded arrays by factor name and returns the response array.
@@ -55,7 +55,7 @@ def surface_plot(predict, names: tuple[str, str], fixed: dict, path: str | Path,
     fig, ax = plt.subplots(figsize=(5.5, 4.5), dpi=100)
     cs = ax.contourf(a, b, z, levels=15, cmap="viridis")
     ax.contour(a, b, z, levels=15, colors="k", linewidths=0.4)
-    fig.colorbar(cs, ax=ax, label="response")
+    fig.colorbar(cs, ax=ax, label=label)
     ax.set_xlabel(f"{names[0]} (coded)")
     ax.set_ylabel(f"{names[1]} (coded)")
     ax.set_title(title or f"{names[0]} x {names[1]}; others at {fixed}")

@@ -148,9 +148,12 @@ class SecondOrderModel:
 
 def format_equation(response: str, coefficients: dict[str, float], digits: int = 4) -> str:
     parts = [f"{coefficients['Intercept']:.{digits}g}"]
+    # Round-off leaves e.g. 1e-17 where a coefficient is exactly zero in exact arithmetic.
+    noise = 1e-12 * max(abs(c) for c in coefficients.values())
     for term, c in coefficients.items():
         if term == "Intercept":
             continue
+        c = 0.0 if abs(c) < noise else c
         sign = "-" if c < 0 else "+"
         parts.append(f"{sign} {abs(c):.{digits}g}*{term.replace(':', '*')}")
     return f"{response} = " + " ".join(parts)

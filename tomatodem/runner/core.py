@@ -1,0 +1,230 @@
+"""``run_all``: answer a list of run requests from the store, running only what it lacks.
+
+Every run, fresh or stored, is judged from its folder the same way (exit status, then the
+parsed history: finite, within the request's limits, then the caller's features), so a stored
+run is never trusted more than a fresh one and a changed reader or features function applies
+to old runs too. Only the solver process is skipped for a stored run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from ..errors import CaseError, SolverError
+from .progress import Progress
+from .request import LIMIT_COLUMNS, RunRequest
+from .store import RunStore
+
+BACKENDS = ("local", "dask")
+_WAIT_RECHECK_S = 1.0
+
+
+@dataclass(frozen=True)
+class RunResult:
+    run_id: str
+    status: str                 # "done" or "failed"
+    folder: Path
+    features: dict | None
+    reason: str | None          # why it failed; None when done
+    from_store: bool            # answered without starting a solver process in this call
+    failure: str | None = None  # crash / timeout / blowup / read / features / worker
+    label: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "done"
+
+
+class RunFailures(SolverError):
+    """Some runs failed; ``results`` holds every result (in request order), ``failed`` the failures."""
+
+    def __init__(self, results: list[RunResult]):
+        self.results = results
+        self.failed = [r for r in results if not r.ok]
+        lines = [f"{len(self.failed)} of {len(results)} runs failed "
+                 "(pass allow_failed=True to continue without them):"]
+        for r in self.failed[:20]:
+            label = f" {json.dumps(r.label, sort_keys=True)}" if r.label else ""
+            lines.append(f"  {r.run_id[:12]}{label}: {r.reason}")
+        if len(self.failed) > 20:
+            lines.append(f"  ... and {len(self.failed) - 20} more (tomatodem runs list --store ...)")
+        super().__init__("\n".join(lines))
+
+
+def check_history(table, limits) -> str | None:
+    """Why a parsed history is a blow-up, or None if it is not.
+
+    A non-finite force or kinetic energy is always a blow-up; a value beyond the request's
+    limit for that column is one too (an unstable time step makes both run away).
+    """
+    if len(table) == 0:
+        return "the history has no samples"
+    time_s = table["time_s"].to_numpy(dtype=float)
+    for col in LIMIT_COLUMNS:
+        values = table[col].to_numpy(dtype=float)
+        bad = ~np.isfinite(values)
+        if bad.any():
+            i = int(np.argmax(bad))
+            return f"blow-up: {col} is {values[i]} at time_s={time_s[i]:.6g}"
+        limit = limits.get(col)
+        if limit is not None:
+            over = np.abs(values) > limit
+            if over.any():
+                i = int(np.argmax(over))
+                return (f"blow-up: |{col}| reached {abs(values[i]):.4g} > limit {limit:.4g} "
+                        f"at time_s={time_s[i]:.6g} (peak {np.abs(values).max():.4g})")
+    return None
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if obj is None or isinstance(obj, (str, int, float, bool)):
+        return obj
+    raise TypeError(f"feature value of type {type(obj).__name__} is not JSON-serialisable")
+
+
+def judge(request: RunRequest, folder: Path, marker: dict,
+          features: Callable | None) -> tuple[str, str | None, str | None, dict | None]:
+    """(status, failure kind, reason, features) of a finished run folder."""
+    ended = marker.get("ended")
+    if ended == "timeout":
+        return "failed", "timeout", f"timed out after {marker['wall_s']:.1f} s (timeout_s={marker['timeout_s']:g})", None
+    if ended == "worker":
+        return "failed", "worker", marker.get("error") or "the worker running it was lost", None
+    if marker.get("exit_code") != 0:
+        tries = marker.get("attempts", 1)
+        return ("failed", "crash",
+                f"exit code {marker.get('exit_code')} after {tries} attempt{'s' if tries != 1 else ''}: "
+                f"{marker.get('error')}", None)
+    try:
+        history = request.template.read(folder)
+    except Exception as exc:  # any reader failure is this run's failure, not the batch's
+        return "failed", "read", f"reading the output failed: {type(exc).__name__}: {exc}", None
+    blowup = check_history(history.table, request.limits)
+    if blowup:
+        return "failed", "blowup", blowup, None
+    if features is None:
+        return "done", None, None, None
+    try:
+        return "done", None, None, _jsonable(dict(features(history)))
+    except Exception as exc:
+        return "failed", "features", f"computing features failed: {type(exc).__name__}: {exc}", None
+
+
+def _executor(backend: str, jobs: int, scheduler):
+    if backend == "local":
+        from .local import LocalExecutor
+
+        return LocalExecutor(jobs)
+    if backend == "dask":
+        from .dask_backend import DaskExecutor
+
+        return DaskExecutor(scheduler, jobs)
+    raise CaseError("backend", f"expected one of {', '.join(BACKENDS)}, got {backend!r}")
+
+
+def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, jobs: int | None = None,
+            backend: str = "local", scheduler: Any = None, features: Callable | None = None,
+            progress: bool = True, allow_failed: bool = False, rerun_failed: bool = False,
+            progress_stream=None) -> list[RunResult]:
+    """Results for ``requests``, in their order; runs only what the store cannot answer.
+
+    ``jobs``: solver processes at a time (default: the machine's cores); with the Dask backend,
+    the number of workers of a LocalCluster started when ``scheduler`` is None (otherwise the
+    cluster's own thread count decides). Identical requests run once. Raises ``RunFailures``
+    if any run failed, unless ``allow_failed``. ``rerun_failed`` runs failed runs again even
+    when the failure would repeat.
+    """
+    if not isinstance(store, RunStore):
+        store = RunStore(store)
+    requests = list(requests)
+    if jobs is None:
+        jobs = os.cpu_count() or 1
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise CaseError("jobs", f"expected an integer >= 1, got {jobs!r}")
+    by_id: dict[str, RunRequest] = {}
+    for req in requests:
+        if not isinstance(req, RunRequest):
+            raise CaseError("requests", f"expected RunRequest items, got {type(req).__name__}")
+        by_id.setdefault(req.run_id, req)
+
+    done: dict[str, RunResult] = {}
+    queue = deque(by_id)
+    waiting: dict[str, float] = {}   # run id -> when to ask the store again
+    inflight: dict[str, tuple[Any, Path]] = {}
+    ran = 0
+    bar = Progress(len(by_id), stream=progress_stream, enabled=progress)
+
+    def finish(rid: str, from_store: bool):
+        req = by_id[rid]
+        folder = store.folder(rid)
+        marker = store.marker(rid)
+        status, failure, reason, feats = judge(req, folder, marker, features)
+        store.record(rid, marker, status, failure, reason, feats)
+        done[rid] = RunResult(rid, status, folder, feats, reason, from_store, failure, dict(req.label))
+
+    def draw():
+        n_failed = sum(1 for r in done.values() if not r.ok)
+        n_stored = sum(1 for r in done.values() if r.from_store)
+        bar.update(len(done) - n_failed, n_failed, len(inflight), n_stored, ran)
+
+    executor = None
+    try:
+        while queue or inflight or waiting:
+            now = time.monotonic()
+            for rid in [r for r, t in waiting.items() if t <= now]:
+                del waiting[rid]
+                queue.append(rid)
+            while queue and (executor is None or len(inflight) < executor.slots):
+                rid = queue.popleft()
+                action = store.claim(by_id[rid], rerun_failed=rerun_failed)
+                if action == "stored":
+                    finish(rid, from_store=True)
+                elif action == "wait":
+                    waiting[rid] = now + _WAIT_RECHECK_S
+                else:
+                    if executor is None:
+                        executor = _executor(backend, jobs, scheduler)
+                    workdir = store.new_workdir(rid)
+                    inflight[rid] = (executor.submit(by_id[rid], workdir), workdir)
+            for rid, (handle, workdir) in list(inflight.items()):
+                if executor.done(handle):
+                    marker = executor.collect(handle, workdir)
+                    store.commit(rid, workdir, marker)
+                    del inflight[rid]
+                    ran += 1
+                    finish(rid, from_store=False)
+            draw()
+            if inflight or waiting:
+                time.sleep(0.05)
+    except BaseException:
+        if executor is not None:
+            executor.cancel_all()
+        for rid in inflight:
+            store.release(rid)
+        raise
+    finally:
+        if executor is not None:
+            executor.close()
+        bar.close()
+
+    results = [done[r.run_id] for r in requests]
+    if not allow_failed and any(not r.ok for r in results):
+        raise RunFailures(results)
+    return results

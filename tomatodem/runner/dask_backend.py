@@ -1,0 +1,116 @@
+"""Runs on Dask workers: each run executes in a temp folder on the worker and sends the folder's
+files back as bytes, so workers need no filesystem shared with the store.
+
+``scheduler`` may be an address ("tcp://host:8786"), a ``distributed.Client``, a cluster object
+(e.g. ``LocalCluster``), or None for a LocalCluster of ``jobs`` single-threaded worker processes.
+The workers need tomatodem and the solvers installed; the profile object is pickled to them.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+from .local import run_deck
+
+_SLOTS_REFRESH_S = 5.0
+_CANCEL_POLL_S = 1.0
+
+
+class _RemoteCancel:
+    """A cancel flag the runner sets from its process and a worker polls (a Dask ``Event``)."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self._checked = 0.0
+        self._set = False
+
+    def is_set(self) -> bool:
+        # run_deck polls every few ms; one scheduler round trip per second is plenty.
+        now = time.monotonic()
+        if not self._set and now - self._checked > _CANCEL_POLL_S:
+            from distributed import Event
+
+            self._checked = now
+            self._set = Event(self.name).is_set()
+        return self._set
+
+
+def _execute_remote(files, profile, timeout_s, threads, cancel_name):
+    """On the worker: run the deck in a private temp folder and return (marker, {name: bytes})."""
+    directory = Path(tempfile.mkdtemp(prefix="tomatodem-run-"))
+    try:
+        marker = run_deck(files, profile, directory, timeout_s, threads, _RemoteCancel(cancel_name))
+        out = {str(p.relative_to(directory)): p.read_bytes() for p in sorted(directory.rglob("*")) if p.is_file()}
+        return marker, out
+    finally:
+        shutil.rmtree(directory, ignore_errors=True)
+
+
+class DaskExecutor:
+    def __init__(self, scheduler, jobs: int):
+        from distributed import Client, LocalCluster
+
+        self._owned = []
+        if scheduler is None:
+            cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            self._owned.append(cluster)
+            scheduler = cluster
+        if isinstance(scheduler, Client):
+            self._client = scheduler
+        else:
+            self._client = Client(scheduler)
+            self._owned.insert(0, self._client)
+        self._cancel_name = f"tomatodem-cancel-{uuid.uuid4().hex}"
+        self._futures = []
+        self._slots, self._slots_at = 1, -_SLOTS_REFRESH_S
+
+    @property
+    def slots(self) -> int:
+        """Worker threads in the cluster now (it may grow or shrink): one run per thread."""
+        now = time.monotonic()
+        if now - self._slots_at > _SLOTS_REFRESH_S:
+            self._slots = max(1, sum(self._client.nthreads().values()))
+            self._slots_at = now
+        return self._slots
+
+    def submit(self, request, workdir: Path):
+        fut = self._client.submit(_execute_remote, request.files, request.profile, request.timeout_s,
+                                  request.threads, self._cancel_name, pure=False,
+                                  key=f"tomatodem-run-{request.run_id[:16]}-{uuid.uuid4().hex[:8]}")
+        self._futures.append(fut)
+        return fut
+
+    @staticmethod
+    def done(handle) -> bool:
+        return handle.done()
+
+    @staticmethod
+    def collect(handle, workdir: Path) -> dict:
+        """Unpack a finished future's folder into ``workdir``; a lost worker becomes a failed run."""
+        try:
+            marker, files = handle.result()
+        except Exception as exc:
+            now = time.time()
+            return {"ended": "worker", "exit_code": None, "attempts": 0, "started_at": now,
+                    "finished_at": now, "wall_s": 0.0, "log_tail": "",
+                    "error": f"dask: {type(exc).__name__}: {exc}"}
+        for name, data in files.items():
+            path = Path(workdir) / name
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+        return marker
+
+    def cancel_all(self) -> None:
+        from distributed import Event
+
+        Event(self._cancel_name, client=self._client).set()
+        self._client.cancel(self._futures)
+
+    def close(self) -> None:
+        for obj in self._owned:
+            obj.close()

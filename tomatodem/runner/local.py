@@ -1,0 +1,212 @@
+"""Running one deck folder as a solver process, and a local pool running N of them at a time.
+
+``run_deck`` is the only place a solver process is started; the Dask backend calls it on the
+worker, so both backends share the environment, timeout, retry and log handling.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from .request import OUTPUT_NAME
+
+# Thread-count knobs of the numeric libraries a solver may link. N runs in parallel on N cores
+# must each stay on one core unless asked otherwise, or they oversubscribe the machine.
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "GOTO_NUM_THREADS")
+
+_LOG_LINES = 25
+_LOG_CHARS = 6000
+_POLL_S = 0.05
+
+try:
+    _prctl = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux: no parent-death signal, orphans may outlive us
+    _prctl = None
+_PR_SET_PDEATHSIG = 1
+
+
+def _child_setup(parent_pid: int):
+    """In the forked child before exec: die with the runner.
+
+    The solver gets its own process group (so a timeout kills everything it started), which also
+    detaches it from the terminal's SIGINT; the parent-death signal makes a SIGKILLed campaign
+    take its solver processes with it instead of leaving them burning cores.
+    """
+    if _prctl is not None:
+        _prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+        if os.getppid() != parent_pid:  # the runner died before prctl took effect
+            os._exit(1)
+
+
+def solver_env(profile, threads: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env.update({k: str(threads) for k in _THREAD_VARS})
+    env.update(profile.env(threads))
+    return env
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def _tail(path: Path) -> str:
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            fh.seek(max(0, fh.tell() - _LOG_CHARS))
+            lines = fh.read().decode(errors="replace").splitlines()
+    except OSError:
+        return ""
+    return "\n".join(lines[-_LOG_LINES:])
+
+
+def log_tail(directory: Path, deck_names) -> str:
+    """The end of the captured output and of every log file the solver wrote.
+
+    Solvers keep their own logs (LIGGGHTS with ``-screen none`` reports an ERROR only in its log
+    file), so the captured stdout/stderr alone often says nothing.
+    """
+    parts = []
+    logs = sorted(p for p in directory.iterdir()
+                  if p.is_file() and p.name not in deck_names and p.name != OUTPUT_NAME
+                  and "log" in p.name.lower())
+    for path in [directory / OUTPUT_NAME, *logs]:
+        text = _tail(path)
+        if text.strip():
+            parts.append(f"==> {path.name} <==\n{text}")
+    return "\n".join(parts)[-_LOG_CHARS:]
+
+
+def _error_line(tail: str) -> str:
+    lines = [ln.strip() for ln in tail.splitlines() if ln.strip() and not ln.startswith("==>")]
+    for ln in reversed(lines):
+        if "error" in ln.lower():
+            return ln
+    return lines[-1] if lines else "no output"
+
+
+def _write_deck(files: dict[str, bytes], directory: Path) -> None:
+    for name, data in files.items():
+        path = directory / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
+
+
+def _clear(directory: Path) -> None:
+    for entry in directory.iterdir():
+        if entry.is_dir():
+            shutil.rmtree(entry)
+        else:
+            entry.unlink()
+
+
+def _launch_once(profile, directory: Path, env: dict, timeout_s: float, cancel: threading.Event) -> tuple[int | None, str]:
+    """One solver process; returns (exit code or None, how it ended: exited/timeout/cancelled)."""
+    argv = [str(a) for a in profile.argv(directory)]
+    with open(directory / OUTPUT_NAME, "wb") as out:
+        proc = subprocess.Popen(argv, cwd=directory, env=env, stdin=subprocess.DEVNULL, stdout=out,
+                                stderr=subprocess.STDOUT, start_new_session=True,
+                                preexec_fn=lambda parent=os.getpid(): _child_setup(parent))
+    deadline = time.monotonic() + timeout_s
+    try:
+        while True:
+            try:
+                code = proc.wait(timeout=_POLL_S)
+                return code, "exited"
+            except subprocess.TimeoutExpired:
+                pass
+            if cancel.is_set():
+                _kill_group(proc)
+                proc.wait()
+                return None, "cancelled"
+            if time.monotonic() > deadline:
+                _kill_group(proc)
+                proc.wait()
+                return None, "timeout"
+    finally:
+        # Whatever the solver forked must not outlive the run either.
+        _kill_group(proc)
+
+
+def run_deck(files: dict[str, bytes], profile, directory: Path, timeout_s: float, threads: int = 1,
+             cancel: threading.Event | None = None) -> dict:
+    """Write the deck into ``directory`` and run it there; return the outcome record (the marker).
+
+    A crash (non-zero exit or a fatal signal) is retried once from a clean folder, because
+    a solver killed by the machine (OOM, a node going down) is worth one more try and a real
+    deck error costs only a second failure. A timeout is not retried.
+    """
+    directory = Path(directory)
+    cancel = cancel or threading.Event()
+    env = solver_env(profile, threads)
+    started = time.time()
+    t0 = time.monotonic()
+    attempts, first_error = 0, None
+    while True:
+        _clear(directory)
+        _write_deck(files, directory)
+        attempts += 1
+        code, how = _launch_once(profile, directory, env, timeout_s, cancel)
+        if how == "exited" and code != 0 and attempts == 1 and not cancel.is_set():
+            first_error = f"exit code {code}: {_error_line(log_tail(directory, files))}"
+            continue
+        break
+    wall = time.monotonic() - t0
+    tail = log_tail(directory, files)
+    marker = {
+        "exit_code": code,
+        "ended": how,
+        "attempts": attempts,
+        "started_at": started,
+        "finished_at": started + wall,
+        "wall_s": wall,
+        "timeout_s": timeout_s,
+        "threads": threads,
+        "host": socket.gethostname(),
+        "argv": [str(a) for a in profile.argv(directory)],
+        "log_tail": tail,
+        "error": None if code == 0 else _error_line(tail),
+    }
+    if first_error:
+        marker["first_error"] = first_error
+    return marker
+
+
+class LocalExecutor:
+    """``jobs`` solver processes at a time on this machine, each in its store work folder."""
+
+    def __init__(self, jobs: int):
+        self.slots = jobs
+        self._pool = ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="tomatodem-run")
+        self._cancel = threading.Event()
+
+    def submit(self, request, workdir: Path):
+        return self._pool.submit(run_deck, request.files, request.profile, workdir,
+                                 request.timeout_s, request.threads, self._cancel)
+
+    @staticmethod
+    def done(handle) -> bool:
+        return handle.done()
+
+    @staticmethod
+    def collect(handle, workdir: Path) -> dict:
+        return handle.result()
+
+    def cancel_all(self) -> None:
+        self._cancel.set()
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)

@@ -1,0 +1,302 @@
+"""The run store: content-addressed run folders plus a SQLite index several processes share.
+
+Layout::
+
+    <store>/index.sqlite              one row per run id (PRIMARY KEY: never twice)
+    <store>/runs/<id[:2]>/<id>/       deck files, solver output, solver.out, tomatodem-run.json
+    <store>/tmp/<id>.<host>.<pid>.<start>.<rand>/   a run in progress
+
+A run is executed in a ``tmp`` folder and renamed into ``runs`` only once the solver has
+exited and the marker (``tomatodem-run.json``) is written, so a folder under ``runs`` is always
+complete. The index row is claimed (status ``running`` with the owner's host, pid and process
+start time) before the run starts; a process killed at any point leaves either a complete folder
+(adopted on resume) or a ``running`` row whose owner is gone (redone on resume).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import sqlite3
+import time
+import uuid
+from contextlib import contextmanager
+from pathlib import Path
+
+from ..errors import CaseError
+from .request import MARKER_NAME, RunRequest
+
+STATUSES = ("pending", "running", "done", "failed")
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS runs (
+    run_id      TEXT PRIMARY KEY,
+    solver      TEXT NOT NULL,
+    status      TEXT NOT NULL CHECK (status IN ('pending', 'running', 'done', 'failed')),
+    label       TEXT NOT NULL DEFAULT '{}',
+    identity    TEXT NOT NULL DEFAULT '{}',
+    created_at  REAL NOT NULL,
+    started_at  REAL,
+    finished_at REAL,
+    wall_s      REAL,
+    timeout_s   REAL,
+    exit_code   INTEGER,
+    attempts    INTEGER NOT NULL DEFAULT 0,
+    failure     TEXT,
+    reason      TEXT,
+    log_tail    TEXT,
+    features    TEXT,
+    owner_host  TEXT,
+    owner_pid   INTEGER,
+    owner_start TEXT
+);
+CREATE INDEX IF NOT EXISTS runs_status ON runs (status);
+"""
+
+# Failures a rerun cannot cure: the same deck on the same build fails the same way. A timeout
+# is rerun only with a longer timeout; anything else (a lost Dask worker) is always rerun.
+_REPEATABLE_FAILURES = ("crash", "blowup", "read", "features")
+
+
+def _proc_start(pid: int) -> str | None:
+    """Start time of process ``pid`` in clock ticks since boot; tells a live owner from a reused pid."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            stat = fh.read().decode(errors="replace")
+    except OSError:
+        return None
+    # The command name (field 2) may contain spaces and parentheses: split after the last ')'.
+    return stat.rsplit(")", 1)[1].split()[19]
+
+
+_HOST = socket.gethostname()
+
+
+def _me() -> tuple[str, int, str]:
+    pid = os.getpid()
+    return _HOST, pid, _proc_start(pid) or ""
+
+
+def owner_alive(host: str | None, pid: int | None, start: str | None) -> bool:
+    """Whether the process that claimed a run still exists.
+
+    A process on another host cannot be checked from here and is assumed alive: taking over its
+    run would run it twice.
+    """
+    if pid is None:
+        return False
+    if host != _HOST:
+        return True
+    return _proc_start(pid) == start
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    with open(tmp, "w") as fh:
+        json.dump(obj, fh, indent=1, sort_keys=True)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+class RunStore:
+    """A run store rooted at ``path`` (created unless ``create=False``)."""
+
+    def __init__(self, path, create: bool = True):
+        self.path = Path(path).resolve()
+        self.runs_dir = self.path / "runs"
+        self.tmp_dir = self.path / "tmp"
+        self.index_path = self.path / "index.sqlite"
+        if not create and not self.index_path.exists():
+            raise CaseError("store", f"no run store at {self.path} (expected {self.index_path})")
+        for d in (self.runs_dir, self.tmp_dir):
+            d.mkdir(parents=True, exist_ok=True)
+        # Autocommit mode: every write below opens its own explicit transaction.
+        self._db = sqlite3.connect(self.index_path, timeout=60.0, isolation_level=None)
+        self._db.row_factory = sqlite3.Row
+        self._db.execute("PRAGMA busy_timeout = 60000")
+        self._db.execute("PRAGMA journal_mode = WAL")
+        self._db.execute("PRAGMA synchronous = NORMAL")
+        self._db.executescript(_SCHEMA)
+
+    def close(self):
+        self._db.close()
+
+    @contextmanager
+    def _write(self):
+        """A write transaction taken up front, so two processes never both read-then-claim."""
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            yield
+        except BaseException:
+            self._db.execute("ROLLBACK")
+            raise
+        self._db.execute("COMMIT")
+
+    # ---- reading -------------------------------------------------------------------------
+
+    def folder(self, run_id: str) -> Path:
+        return self.runs_dir / run_id[:2] / run_id
+
+    def marker(self, run_id: str) -> dict | None:
+        """The completion record of a finished run folder, or None if it has none."""
+        try:
+            return json.loads((self.folder(run_id) / MARKER_NAME).read_text())
+        except (OSError, ValueError):
+            return None
+
+    def get(self, run_id: str) -> dict | None:
+        row = self._db.execute("SELECT * FROM runs WHERE run_id = ?", (run_id,)).fetchone()
+        return _decode(row) if row else None
+
+    def rows(self, status: str | None = None) -> list[dict]:
+        if status is not None and status not in STATUSES:
+            raise CaseError("status", f"expected one of {', '.join(STATUSES)}, got {status!r}")
+        sql = "SELECT * FROM runs" + (" WHERE status = ?" if status else "") + " ORDER BY created_at, run_id"
+        return [_decode(r) for r in self._db.execute(sql, (status,) if status else ())]
+
+    def resolve(self, prefix: str) -> str:
+        """The one run id starting with ``prefix``."""
+        if not prefix or not all(c in "0123456789abcdef" for c in prefix):
+            raise CaseError("run_id", f"expected a hexadecimal run id or prefix, got {prefix!r}")
+        hits = [r[0] for r in self._db.execute(
+            "SELECT run_id FROM runs WHERE run_id LIKE ? LIMIT 2", (prefix + "%",))]
+        if not hits:
+            raise CaseError("run_id", f"no run {prefix!r} in {self.path}")
+        if len(hits) > 1:
+            raise CaseError("run_id", f"prefix {prefix!r} matches several runs; give more characters")
+        return hits[0]
+
+    # ---- the run life cycle ----------------------------------------------------------------
+
+    def claim(self, request: RunRequest, rerun_failed: bool = False) -> str:
+        """Decide what to do with a request, atomically across processes.
+
+        Returns ``"stored"`` (a finished folder answers it: judge that, run nothing), ``"run"``
+        (this process now owns the run and must execute it), or ``"wait"`` (a live process is
+        running it right now).
+        """
+        rid = request.run_id
+        host, pid, start = _me()
+        has_marker = self.marker(rid) is not None
+        with self._write():
+            row = self._db.execute("SELECT * FROM runs WHERE run_id = ?", (rid,)).fetchone()
+            if row is None:
+                self._db.execute(
+                    "INSERT INTO runs (run_id, solver, status, label, identity, created_at, timeout_s,"
+                    " owner_host, owner_pid, owner_start) VALUES (?, ?, 'running', ?, ?, ?, ?, ?, ?, ?)",
+                    (rid, request.solver, json.dumps(dict(request.label), sort_keys=True),
+                     json.dumps(dict(request.identity), sort_keys=True), time.time(),
+                     request.timeout_s, host, pid, start))
+                return "run"
+            status = row["status"]
+            if status == "running" and owner_alive(row["owner_host"], row["owner_pid"], row["owner_start"]):
+                return "wait"
+            if has_marker:
+                if status in ("running", "pending"):
+                    # Killed after its folder was committed but before the index said so.
+                    return "stored"
+                if status == "done":
+                    return "stored"
+                if row["failure"] == "timeout":
+                    rerun = request.timeout_s > (row["timeout_s"] or 0.0)
+                else:
+                    rerun = row["failure"] not in _REPEATABLE_FAILURES
+                rerun = rerun or rerun_failed
+                if not rerun:
+                    return "stored"
+            self._db.execute(
+                "UPDATE runs SET status = 'running', timeout_s = ?, owner_host = ?, owner_pid = ?,"
+                " owner_start = ? WHERE run_id = ?", (request.timeout_s, host, pid, start, rid))
+            return "run"
+
+    def release(self, run_id: str) -> None:
+        """Give back a run this process claimed but did not finish (it was interrupted)."""
+        host, pid, start = _me()
+        with self._write():
+            self._db.execute(
+                "UPDATE runs SET status = 'pending', owner_host = NULL, owner_pid = NULL, owner_start = NULL"
+                " WHERE run_id = ? AND status = 'running' AND owner_host = ? AND owner_pid = ?",
+                (run_id, host, pid))
+
+    def new_workdir(self, run_id: str) -> Path:
+        host, pid, start = _me()
+        d = self.tmp_dir / f"{run_id}.{host}.{pid}.{start}.{uuid.uuid4().hex[:8]}"
+        d.mkdir()
+        return d
+
+    def commit(self, run_id: str, workdir: Path, marker: dict) -> Path:
+        """Write the marker into a finished work folder and move it into place atomically."""
+        write_json_atomic(Path(workdir) / MARKER_NAME, dict(marker, run_id=run_id))
+        final = self.folder(run_id)
+        final.parent.mkdir(exist_ok=True)
+        trash = None
+        if final.exists():
+            # A rerun replaces the old folder; park it first so `final` is never half-deleted.
+            trash = self.tmp_dir / f"trash.{run_id}.{uuid.uuid4().hex[:8]}"
+            os.rename(final, trash)
+        os.rename(workdir, final)
+        if trash is not None:
+            shutil.rmtree(trash, ignore_errors=True)
+        return final
+
+    def record(self, run_id: str, marker: dict, status: str, failure: str | None,
+               reason: str | None, features: dict | None) -> None:
+        """Write a judged run into the index (idempotent: the same inputs give the same row)."""
+        if status not in ("done", "failed"):
+            raise ValueError(f"status must be done or failed, got {status!r}")
+        with self._write():
+            self._db.execute(
+                "UPDATE runs SET status = ?, failure = ?, reason = ?, features = ?, started_at = ?,"
+                " finished_at = ?, wall_s = ?, exit_code = ?, attempts = ?, log_tail = ? WHERE run_id = ?",
+                (status, failure, reason, None if features is None else json.dumps(features, sort_keys=True),
+                 marker.get("started_at"), marker.get("finished_at"), marker.get("wall_s"),
+                 marker.get("exit_code"), marker.get("attempts", 0), marker.get("log_tail"), run_id))
+
+    # ---- housekeeping ----------------------------------------------------------------------
+
+    def gc(self, dry_run: bool = False) -> dict:
+        """Remove folders (and rows) of failed runs, orphan run folders, and dead processes' temp folders.
+
+        A failed run's row goes with its folder, so the next campaign runs it again.
+        """
+        removed = {"failed": [], "orphans": [], "temp": [], "bytes": 0}
+
+        def drop(path: Path):
+            removed["bytes"] += sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+            if not dry_run:
+                shutil.rmtree(path, ignore_errors=True)
+
+        failed = [r["run_id"] for r in self._db.execute("SELECT run_id FROM runs WHERE status = 'failed'")]
+        for rid in failed:
+            if self.folder(rid).exists():
+                drop(self.folder(rid))
+            removed["failed"].append(rid)
+        if failed and not dry_run:
+            with self._write():
+                self._db.executemany("DELETE FROM runs WHERE run_id = ? AND status = 'failed'",
+                                     [(rid,) for rid in failed])
+        known = {r[0] for r in self._db.execute("SELECT run_id FROM runs")}
+        for shard in sorted(self.runs_dir.iterdir()):
+            for folder in sorted(shard.iterdir()) if shard.is_dir() else ():
+                if folder.name not in known and folder.name not in failed:
+                    drop(folder)
+                    removed["orphans"].append(str(folder.relative_to(self.path)))
+        for entry in sorted(self.tmp_dir.iterdir()):
+            parts = entry.name.split(".")
+            # <id>.<host>.<pid>.<start>.<rand>: hosts may contain dots, so read from both ends.
+            if parts[0] == "trash" or (len(parts) >= 5 and not owner_alive(
+                    ".".join(parts[1:-3]), int(parts[-3]) if parts[-3].isdigit() else None, parts[-2])):
+                drop(entry)
+                removed["temp"].append(entry.name)
+        return removed
+
+
+def _decode(row: sqlite3.Row) -> dict:
+    out = dict(row)
+    for key in ("label", "identity", "features"):
+        if out.get(key) is not None:
+            out[key] = json.loads(out[key])
+    return out

@@ -3,7 +3,9 @@
 #
 # -O2 without -march/-mtune=native and without -ffast-math: the binary must give
 # bit-identical results on every x86-64 machine of the same kind (no FMA contraction,
-# no ISA-dependent vectorisation, IEEE semantics kept).
+# no ISA-dependent vectorisation, IEEE semantics kept). Sources are compiled by bare
+# name from their own folder so no checkout path ends up in the binary (__FILE__ in
+# error messages): two checkouts of one commit build the same bytes.
 
 ROOT     := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))/../..)
 BUILD    := $(ROOT)/build
@@ -14,7 +16,7 @@ CXX      := mpicxx
 CXXFLAGS := -DOMPI_SKIP_MPICXX -O2 -std=c++11 -Wall -Wextra -Wno-unused-parameter -isystem /usr/include/liggghts
 LDLIBS   := -lliggghts
 
-SOURCES  := $(SRCDIR)/main.cpp $(wildcard $(SRCDIR)/fix_*.cpp)
+SOURCES  := $(SRCDIR)/main.cpp $(sort $(wildcard $(SRCDIR)/fix_*.cpp))
 HEADERS  := $(wildcard $(SRCDIR)/*.h)
 # Identifies the build in `liggghts-tomatodem --version`: hash of every input that
 # shapes the binary, in a fixed order, so equal sources give an equal stamp.
@@ -26,7 +28,7 @@ all: $(TARGET)
 
 $(TARGET): $(SOURCES) $(HEADERS) $(SRCDIR)/Makefile
 	@mkdir -p $(BUILD)
-	$(CXX) $(CXXFLAGS) -DTOMATODEM_SOURCE_SHA256='"$(SRC_SHA)"' -o $@ $(SOURCES) $(LDLIBS)
+	cd $(SRCDIR) && $(CXX) $(CXXFLAGS) -DTOMATODEM_SOURCE_SHA256='"$(SRC_SHA)"' -o $@ $(notdir $(SOURCES)) $(LDLIBS)
 
 clean:
 	rm -f $(TARGET)

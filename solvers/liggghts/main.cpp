@@ -12,7 +12,7 @@
 #include "fix.h"
 #include "version.h"
 
-#include "fix_noop_tomatodem.h"
+#include "fix_bond_tomatodem.h"
 
 #ifndef TOMATODEM_SOURCE_SHA256
 #error "build with -DTOMATODEM_SOURCE_SHA256=... (the Makefile does)"
@@ -43,7 +43,7 @@ Fix *create_fix(LAMMPS *lmp, int narg, char **arg) { return new T(lmp, narg, arg
 
 void register_project_fixes(LAMMPS *lmp) {
   FixMap &fixes = *(lmp->modify->*member(FixMapTag()));
-  fixes["tomatodem/noop"] = &create_fix<FixNoopTomatodem>;
+  fixes["tomatodem/bond"] = &create_fix<FixBondTomatodem>;
 }
 
 }  // namespace

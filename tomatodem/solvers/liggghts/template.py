@@ -101,7 +101,7 @@ class LiggghtsTemplate:
         path = directory / HISTORY_FILE
         if not path.exists():
             raise SolverError(f"{path} is missing: the run did not start its output")
-        data = np.loadtxt(path, comments="#", ndmin=2)
+        data = np.loadtxt(path, skiprows=1, ndmin=2)  # line 1: fix print's title
         if data.size == 0:
             raise SolverError(f"{path} holds no samples")
         atoms = data[:, 4]

@@ -1,0 +1,71 @@
+/* fix tomatodem/bond — bonded-particle model (EDEM "Hertz-Mindlin with bonding")
+
+Deck syntax:
+  fix ID all tomatodem/bond file BONDFILE [criterion stress|force] [damping BETA]
+                                          [breaklog CSVFILE]
+
+Needs `atom_style sphere`, `atom_modify map array`, `communicate single vel yes`, one MPI
+process (bond state is a global list keyed by atom tags; domain decomposition is refused).
+The fix only adds bond forces and torques; the pair style's Hertz contact still acts
+between bonded particles that overlap.
+
+Global vector f_ID[n]: [1] intact bonds, [2] broken bonds, [3] elastic energy stored in
+the intact bonds (J), [3+t] broken bonds of type t (t = 1..8).
+*/
+#ifndef TOMATODEM_FIX_BOND_H
+#define TOMATODEM_FIX_BOND_H
+
+#include <cstdio>
+#include <vector>
+
+#include "fix.h"
+
+namespace LAMMPS_NS {
+
+class FixBondTomatodem : public Fix {
+ public:
+  FixBondTomatodem(class LAMMPS *, int, char **);
+  ~FixBondTomatodem();
+  int setmask();
+  void init();
+  void setup(int);
+  void post_force(int);
+  double compute_vector(int);
+
+  static const int MAX_TYPES = 8;
+
+ private:
+  struct Bond {
+    int tag[2];
+    int type;
+    double kn, ks, sigma_max, tau_max, rb;  // N/m3, N/m3, Pa, Pa, m
+    double area, polar;                     // pi rb^2, pi rb^4 / 2
+    // Elastic state of the force/moment that particle tag[1] feels (tag[0] feels the
+    // opposite), kept in the bond's current frame: scalar normal parts along n (F_n < 0
+    // in tension), vector tangential parts perpendicular to n.
+    double fn, ft[3], mn, mt[3];
+    double n[3];  // unit vector tag[0] -> tag[1] at the previous step
+    bool placed;  // n has been set from the particles' positions
+    bool broken;
+  };
+
+  enum Criterion { STRESS, FORCE };
+
+  void read_bond_file(const char *path);
+  void place_bonds();
+  void apply(bool advance);
+  void log_break(const Bond &b, const double *at, double sigma, double tau, bool by_sigma,
+                 bool by_tau);
+  int local_index(int tag);
+
+  std::vector<Bond> bonds_;
+  Criterion criterion_;
+  double damping_;
+  FILE *breaklog_;
+  int nbroken_;
+  int nbroken_type_[MAX_TYPES];
+};
+
+}  // namespace LAMMPS_NS
+
+#endif

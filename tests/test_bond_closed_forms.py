@@ -1,0 +1,149 @@
+"""The bond model against closed forms, two particles, run by the real solver.
+
+Particle 1 is held; particle 2 is moved as a rigid body; the reaction on particle 1 is the
+bond's force or moment. Stiffnesses: k_n A (axial), k_s A (shear), k_s J (twist), k_n J/2
+(bending). Strengths: the load at which the bond lets go, against sigma_max and tau_max.
+A free pair checks conservation. Every check is to 1 % unless stated.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tomatodem.solvers import twobody_scenarios as tb
+from tomatodem.solvers.twobody_scenarios import run_two_particle
+
+pytestmark = pytest.mark.solver
+
+SOLVERS = ["liggghts"]
+REL = 0.01
+
+
+def through_origin_slope(x: np.ndarray, y: np.ndarray) -> float:
+    return float(np.dot(x, y) / np.dot(x, x))
+
+
+def rotation_angle(result, scenario) -> np.ndarray:
+    return float(np.linalg.norm(scenario.driven.angular_velocity_rad_s)) * result.time_s
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_axial_stiffness_is_kn_A(solver, tmp_path):
+    s = tb.axial()
+    r = run_two_particle(solver, s, tmp_path)
+    stretch = r.position_m[:, 1, 0] - r.position_m[0, 1, 0]
+    pull_on_held = r.force_N[:, 0, 0]  # tension pulls particle 1 towards particle 2 (+x)
+    expected = s.bond.kn_N_m3 * s.bond.area_m2
+    assert stretch[-1] > 0
+    assert through_origin_slope(stretch, pull_on_held) == pytest.approx(expected, rel=REL)
+    assert np.abs(r.force_N[:, 0, 1:]).max() < 1e-6 * np.abs(pull_on_held).max()
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_shear_stiffness_is_ks_A(solver, tmp_path):
+    s = tb.shear()
+    r = run_two_particle(solver, s, tmp_path)
+    slide = r.position_m[:, 1, 1] - r.position_m[0, 1, 1]
+    drag_on_held = r.force_N[:, 0, 1]
+    expected = s.bond.ks_N_m3 * s.bond.area_m2
+    assert slide[-1] > 0
+    assert through_origin_slope(slide, drag_on_held) == pytest.approx(expected, rel=REL)
+    # The shear force acts at the contact point, half a centre distance from particle 1.
+    arm = s.contact_point_m[0]
+    assert r.torque_N_m[-1, 0, 2] == pytest.approx(arm * drag_on_held[-1], rel=REL)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_twisting_stiffness_is_ks_J(solver, tmp_path):
+    s = tb.twist()
+    r = run_two_particle(solver, s, tmp_path)
+    angle = rotation_angle(r, s)
+    expected = s.bond.ks_N_m3 * s.bond.polar_m4
+    assert through_origin_slope(angle, r.torque_N_m[:, 0, 0]) == pytest.approx(expected, rel=REL)
+    assert np.abs(r.force_N[:, 0, :]).max() < 1e-12
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_bending_stiffness_is_kn_J_over_2(solver, tmp_path):
+    s = tb.bend()
+    r = run_two_particle(solver, s, tmp_path)
+    angle = rotation_angle(r, s)
+    expected = 0.5 * s.bond.kn_N_m3 * s.bond.polar_m4
+    assert through_origin_slope(angle, r.torque_N_m[:, 0, 2]) == pytest.approx(expected, rel=REL)
+
+
+def peak_before_release(series: np.ndarray, intact: np.ndarray) -> float:
+    """Largest load while the bond held; the run must end with the bond broken and unloaded."""
+    assert intact[0] == 1 and intact[-1] == 0, "bond did not break"
+    assert np.all(np.abs(series[intact == 0]) == 0.0), "load left after breakage"
+    return float(np.abs(series[intact == 1]).max())
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("criterion", tb.CRITERIA)
+def test_tension_breaks_at_sigma_max(solver, criterion, tmp_path):
+    s = tb.to_break("tension", criterion)
+    r = run_two_particle(solver, s, tmp_path)
+    peak = peak_before_release(r.force_N[:, 0, 0], r.bonds_intact)
+    assert peak == pytest.approx(s.bond.sigma_max_Pa * s.bond.area_m2, rel=REL)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("criterion", tb.CRITERIA)
+def test_shear_breaks_at_tau_max(solver, criterion, tmp_path):
+    s = tb.to_break("shear", criterion)
+    r = run_two_particle(solver, s, tmp_path)
+    peak = peak_before_release(r.force_N[:, 0, 1], r.bonds_intact)
+    assert peak == pytest.approx(s.bond.tau_max_Pa * s.bond.area_m2, rel=REL)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_bending_breaks_at_sigma_max_under_stress_criterion(solver, tmp_path):
+    s = tb.to_break("bend", "stress")
+    r = run_two_particle(solver, s, tmp_path)
+    peak = peak_before_release(r.torque_N_m[:, 0, 2], r.bonds_intact)
+    # 2 M R_b / J = sigma_max
+    assert peak == pytest.approx(s.bond.sigma_max_Pa * s.bond.polar_m4 / (2 * s.bond.radius_m), rel=REL)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_twisting_breaks_at_tau_max_under_stress_criterion(solver, tmp_path):
+    s = tb.to_break("twist", "stress")
+    r = run_two_particle(solver, s, tmp_path)
+    peak = peak_before_release(r.torque_N_m[:, 0, 0], r.bonds_intact)
+    # M R_b / J = tau_max
+    assert peak == pytest.approx(s.bond.tau_max_Pa * s.bond.polar_m4 / s.bond.radius_m, rel=REL)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("kind", ["bend", "twist"])
+def test_force_criterion_ignores_moments(solver, kind, tmp_path):
+    s = tb.to_break(kind, "force")  # loaded to twice the moment the stress rule breaks at
+    r = run_two_particle(solver, s, tmp_path)
+    assert np.all(r.bonds_intact == 1)
+    axis = 2 if kind == "bend" else 0
+    stiffness = 0.5 * s.bond.kn_N_m3 * s.bond.polar_m4 if kind == "bend" else s.bond.ks_N_m3 * s.bond.polar_m4
+    assert r.torque_N_m[-1, 0, axis] == pytest.approx(stiffness * rotation_angle(r, s)[-1], rel=REL)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_free_pair_conserves_momentum_and_energy(solver, tmp_path):
+    s = tb.free_pair()
+    r = run_two_particle(solver, s, tmp_path)
+    assert np.all(r.bonds_intact == 1)
+    # The bond really works during the run: it stores a good share of the energy.
+    total = r.kinetic_energy_J() + r.bond_energy_J
+    assert r.bond_energy_J.max() > 0.1 * total[0]
+
+    p = r.linear_momentum()
+    p_scale = float(np.sum(r.mass_kg * np.linalg.norm(r.velocity_m_s[0], axis=1)))
+    assert np.abs(p - p[0]).max() < 1e-12 * p_scale  # round-off: forces are equal and opposite
+
+    # Measured with LIGGGHTS: 1.4e-14 relative over 20,000 steps (both particles receive
+    # the force at one point, so only integration round-off remains).
+    L = r.angular_momentum()
+    assert np.linalg.norm(L - L[0], axis=1).max() < 1e-10 * np.linalg.norm(L[0])
+
+    # Velocity Verlet with the incremental bond: measured 8.7e-5 relative drift.
+    assert np.abs(total - total[0]).max() < 1e-3 * total[0]

@@ -1,0 +1,129 @@
+"""The launcher build, its identity, and what fix tomatodem/bond accepts and reports."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+from tomatodem.errors import CaseError, SolverError
+from tomatodem.solvers import twobody_scenarios as tb
+from tomatodem.solvers.base import file_sha256
+from tomatodem.solvers.liggghts import profile
+from tomatodem.solvers.liggghts.bondfile import write_bond_file
+from tomatodem.solvers.liggghts.twobody import read_thermo, run_two_particle, write_deck
+from tomatodem.solvers.render import num
+
+pytestmark = pytest.mark.solver
+
+
+@pytest.fixture(scope="module")
+def executable():
+    return profile.build()
+
+
+def test_version_stamps_the_source_hash(executable):
+    src = profile.SOURCE_DIR
+    # Same inputs, same order as the Makefile's STAMPED list.
+    stamped = sorted([src / "main.cpp", *src.glob("fix_*.cpp"), *src.glob("*.h")], key=str)
+    h = hashlib.sha256(b"".join(p.read_bytes() for p in [*stamped, src / "Makefile"])).hexdigest()
+    assert profile.PROFILE.version.split() == ["liggghts-tomatodem", "source-sha256", h,
+                                               "LIGGGHTS", "23", "Nov", "2013"]
+
+
+def test_build_flags_are_portable(executable):
+    recipe = subprocess.run(["make", "-n", "-B", "-C", str(profile.SOURCE_DIR)], capture_output=True,
+                            text=True, check=True).stdout
+    compile_line = next(ln for ln in recipe.splitlines() if "mpicxx" in ln)
+    assert " -O2 " in compile_line
+    for flag in ("-march", "-mtune", "-ffast-math", "-Ofast", "-O3"):
+        assert flag not in compile_line
+
+
+def test_identity_names_binary_and_library(executable):
+    ident = profile.PROFILE.identity()
+    assert ident["solver"] == "liggghts"
+    assert ident["executable_sha256"] == file_sha256(executable)
+    assert ident["library_sha256"] == file_sha256(profile.LIBRARY.resolve())
+
+
+def test_same_scenario_gives_byte_identical_output(executable, tmp_path):
+    for run in ("a", "b"):
+        run_two_particle(tb.shear(), tmp_path / run)
+    assert (tmp_path / "a/particles.dump").read_bytes() == (tmp_path / "b/particles.dump").read_bytes()
+
+
+def test_break_is_logged_and_counted_by_type(executable, tmp_path):
+    s = tb.to_break("tension", "stress")
+    r = run_two_particle(s, tmp_path)
+    with open(tmp_path / "breaks.csv", newline="") as fh:
+        events = list(csv.DictReader(fh))
+    assert len(events) == 1
+    e = events[0]
+    first_broken = int(r.step[np.argmax(r.bonds_intact == 0)])
+    assert int(e["step"]) == first_broken
+    assert float(e["time_s"]) == pytest.approx(first_broken * s.timestep_s, rel=1e-12)
+    assert (e["type"], e["id1"], e["id2"], e["criterion"]) == (str(s.bond.bond_type), "1", "2", "sigma")
+    assert float(e["sigma_Pa"]) > s.bond.sigma_max_Pa
+    # Logged at the contact point: mid-way between the equal spheres.
+    k = list(r.step).index(first_broken)
+    mid = 0.5 * (r.position_m[k, 0] + r.position_m[k, 1])
+    assert [float(e[c]) for c in ("x_m", "y_m", "z_m")] == pytest.approx(list(mid), abs=1e-12)
+
+    thermo = read_thermo(tmp_path / profile.LOG)
+    assert thermo[-1, 3] == 1  # f_ID[2]: broken bonds
+    assert thermo[-1, 5] == 1  # f_ID[3 + type]: broken bonds of the bond's type
+
+
+GOOD = "# tomatodem bonds v1\n1\n1 2 3 2e8 1.3e8 4e7 3.2e7 3.25e-4\n"
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (GOOD.replace("v1", "v2"), "must start with"),
+        (GOOD.replace("4e7", "nan"), "finite positive"),
+        (GOOD.replace("1.3e8", "-1.3e8"), "finite positive"),
+        (GOOD.replace(" 3 ", " 9 "), "type(1..8)"),
+        (GOOD.replace("\n1\n", "\n2\n"), "declares 2 bonds but lists 1"),
+        (GOOD + "2 1 3 2e8 1.3e8 4e7 3.2e7 3.25e-4\n", "bonded twice"),
+        (GOOD.replace("1 2 3", "1 3 3"), "bonded atom 3 does not exist"),
+    ],
+)
+def test_fix_refuses_bad_bond_files(executable, tmp_path, text, message):
+    write_deck(tb.axial(steps=10), tmp_path)
+    (tmp_path / "bonds.txt").write_text(text)
+    with pytest.raises(SolverError, match="tomatodem/bond") as err:
+        profile.PROFILE.run(tmp_path, timeout_s=60)
+    assert message in str(err.value)
+
+
+def test_num_writes_exact_numbers_and_refuses_everything_else():
+    for x in (0.1, 1e-300, -2.5e8, 3.25e-4, math.pi):
+        assert float(num(x)) == x
+    assert num(np.float64(0.5)) == "0.5" and num(np.int64(7)) == "7" and num(3) == "3"
+    for bad in (float("nan"), float("inf"), "1.0", "1; shell rm -rf /", True, None, [1.0]):
+        with pytest.raises((TypeError, ValueError)):
+            num(bad)
+
+
+def test_bond_file_round_trip_and_refusals(tmp_path):
+    path = tmp_path / "bonds.txt"
+    rb = 3.25e-4 * (1 + 1e-15)
+    assert write_bond_file(path, [1, 2], [2, 3], [3, 5], [2e8, 6.4e7], [1.3e8, 4.3e7], [4e7, 8.4e6],
+                           [3.2e7, 1.6e7], [3.25e-4, rb]) == 2
+    lines = path.read_text().splitlines()
+    assert lines[0] == "# tomatodem bonds v1" and lines[2] == "2"
+    assert float(lines[4].split()[-1]) == rb
+    good = dict(id1=[1], id2=[2], bond_type=[3], kn_N_m3=[2e8], ks_N_m3=[1.3e8], sigma_max_Pa=[4e7],
+                tau_max_Pa=[3.2e7], rb_m=[3.25e-4])
+    for field, value in [("kn_N_m3", [float("inf")]), ("rb_m", [0.0]), ("bond_type", [9]),
+                         ("id2", [1]), ("id1", [1.5])]:
+        with pytest.raises(CaseError):
+            write_bond_file(path, **{**good, field: value})
+    with pytest.raises(CaseError, match="bonded twice"):
+        write_bond_file(path, **{k: v * 2 for k, v in good.items()})

@@ -116,6 +116,11 @@ def test_table6_is_reproduced_by_17_runs_with_run8_at_29_1(table5):
         assert ours.loc[term, "sum_sq"] == pytest.approx(paper.loc[term, "sum_sq_N2"], abs=1.1e-3), term
         if np.isfinite(paper.loc[term, "F"]):
             assert ours.loc[term, "F"] == pytest.approx(paper.loc[term, "F"], rel=1.5e-3, abs=1e-3), term
+            printed = float(paper.loc[term, "p_reported"])
+            if printed == 0.0001:  # Design-Expert's "< 0.0001"
+                assert ours.loc[term, "p"] < 1e-4, term
+            else:
+                assert ours.loc[term, "p"] == pytest.approx(printed, abs=6e-3), term
     assert m.statistics()["r2"] == pytest.approx(reference.value("bbd.r_squared"), abs=5e-4)
 
 

@@ -52,7 +52,7 @@ def test_nearest_centre_solution_is_on_the_target_and_nearest(model, solution):
 
 def test_extent_of_the_solution_set(model, solution):
     ext = solution["extent"]
-    assert ext["X8"] == (-1.0, 1.0) and ext["X21"] == (-1.0, 1.0)
+    assert ext["X8"] == pytest.approx((-1.0, 1.0), abs=1e-9) and ext["X21"] == pytest.approx((-1.0, 1.0), abs=1e-9)
     lo, hi = ext["X3"]
     assert -0.9 < lo < -0.85 and -0.25 < hi < -0.2
     samples = solution["samples"]
@@ -104,3 +104,24 @@ def test_one_factor_solution_is_the_root_of_the_quadratic():
     m = fit_second_order(df, "y")
     r = solve_target(m, 2.0)
     assert r["nearest_centre"][0] == pytest.approx(np.sqrt(2) - 1, abs=1e-8)  # x^2 + 2x - 1 = 0
+
+
+def test_eq11_model_solved_for_28_9_also_misses_the_paper_optimum(paper_optimum_coded):
+    """Eq. 11 is the fit of Table 5 with run 8 at 29.1 N (test_rsm_fit); solve that model too."""
+    df = reference.table("box_behnken").copy()
+    df.loc[7, "force_N"] = 29.1
+    m = fit_second_order(df, "force_N", FACTORS)
+    r = solve_target(m, TARGET)
+    np.testing.assert_allclose(r["nearest_centre"], [-0.512, -0.032, -0.102], atol=1e-3)
+    d = distance_to_level_set(m, TARGET, paper_optimum_coded)
+    assert d["prediction_at_point"] == pytest.approx(28.08, abs=0.01)
+    assert d["distance"] == pytest.approx(0.549, abs=2e-3)
+
+
+def test_natural_factor_columns_are_refused_for_solving():
+    df = reference.table("box_behnken").copy()
+    df["X3"] = 2.4e8 + 0.4e8 * df["X3"]
+    m = fit_second_order(df, "force_N", FACTORS)
+    with pytest.raises(CaseError) as exc:
+        solve_target(m, TARGET)
+    assert exc.value.field == "factors"

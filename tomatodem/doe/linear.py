@@ -27,9 +27,16 @@ from ..errors import CaseError
 SS_TYPES = ("partial", "sequential")
 
 
+def _solve(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Least squares on unit-norm columns, rescaled: natural units (1e8 N/m3 squared beside
+    1e-4 m) would otherwise make the problem needlessly ill-conditioned."""
+    norms = np.linalg.norm(x, axis=0)
+    norms = np.where(norms > 0, norms, 1.0)
+    return scipy.linalg.lstsq(x / norms, y, lapack_driver="gelsy")[0] / norms
+
+
 def _sse(x: np.ndarray, y: np.ndarray) -> float:
-    beta = scipy.linalg.lstsq(x, y, lapack_driver="gelsy")[0]
-    r = y - x @ beta
+    r = y - x @ _solve(x, y)
     return float(r @ r)
 
 
@@ -120,9 +127,10 @@ def fit_linear(terms: list[str], columns: np.ndarray, y: np.ndarray) -> LinearFi
     if not (np.isfinite(columns).all() and np.isfinite(y).all()):
         raise CaseError("response", "all factor levels and responses must be finite numbers")
     x = np.column_stack([np.ones(len(y)), columns])
-    rank = int(np.linalg.matrix_rank(x))
+    norms = np.linalg.norm(x, axis=0)
+    rank = int(np.linalg.matrix_rank(x / np.where(norms > 0, norms, 1.0)))  # scaled, as in _solve
     if rank < x.shape[1]:
         raise CaseError("factors", f"the design cannot estimate all {len(terms)} terms plus intercept (rank {rank})")
-    beta = scipy.linalg.lstsq(x, y, lapack_driver="gelsy")[0]
+    beta = _solve(x, y)
     fitted = x @ beta
     return LinearFit(tuple(terms), beta, fitted, y - fitted, y, x, rank)

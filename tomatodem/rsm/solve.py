@@ -88,6 +88,10 @@ def level_set_samples(model, target: float, n: int = 2000, seed: int = 0) -> np.
 def solve_target(model, target: float, n_samples: int = 2000, seed: int = 0) -> dict:
     """Where the fitted surface equals ``target`` in the coded cube (see module docstring)."""
     target = _check_target(target)
+    span = float(np.abs(model.x).max())
+    if span > 1 + 1e-9:
+        raise CaseError("factors", f"solving works in the coded cube [-1, 1]^k but the design's levels reach "
+                                   f"{span:g}: fit the coded columns (X = -1..1), not natural ones")
     k = len(model.factors)
     rng_ = response_range(model)
     result = {"target": target, "factors": list(model.factors), "range_min": rng_["min"], "range_max": rng_["max"]}

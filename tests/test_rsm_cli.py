@@ -65,3 +65,23 @@ def test_unreachable_target_and_bad_input():
     assert r.exit_code == 2 and "factors" in r.output
     r = run("rsm", "solve", TABLE5, "--response", "force_N", "--target", "nan")
     assert r.exit_code == 2 and "target" in r.output
+
+
+def test_optimise_meets_two_targets(tmp_path):
+    import numpy as np
+    import pandas as pd
+
+    df = reference.table("box_behnken")
+    # A second response that is a plane: first_peak_N = 18 + 2 X8, targets met on X8 = -0.3.
+    df["first_peak_N"] = 18 + 2 * df["X8"]
+    path = tmp_path / "two.csv"
+    df.to_csv(path, index=False)
+    r = run("rsm", "optimise", str(path), "--goal", "force_N:target:27:32:28.9",
+            "--goal", "first_peak_N:target:15:21:17.4", "--json")
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.output)
+    assert doc["desirability"] == pytest.approx(1.0, abs=1e-5)
+    assert doc["predictions"]["force_N"] == pytest.approx(28.9, abs=1e-3)
+    assert np.isclose(doc["x"][1], -0.3, atol=1e-3)
+    r = run("rsm", "optimise", str(path), "--goal", "force_N:target:27:32")
+    assert r.exit_code == 2 and "goals.force_N.target" in r.output

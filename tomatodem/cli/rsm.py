@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import CaseError
 from ._output import emit, json_option
-from .doe import fmt_table, parse_list, parse_numbers, parse_pairs, read_table, records, user_errors
+from .doe import fmt_table, parse_list, parse_number, parse_numbers, parse_pairs, read_table, records, user_errors
 
 
 @click.group()
@@ -195,3 +195,41 @@ def solve(csv, response, target, factors, low, high, paper_bounds, point, sample
         lines.append(f"closest reachable value {r['closest_value']:.6g} at coded "
                      + ", ".join(f"{n}={v:.4f}" for n, v in zip(names, r["closest_point"])))
     emit(out, as_json, "\n".join(lines))
+
+
+def _goal(spec: str):
+    from ..rsm.desirability import Goal
+
+    parts = spec.split(":")
+    if len(parts) not in (4, 5):
+        raise CaseError("goal", f"expected RESPONSE:KIND:LOW:HIGH[:TARGET], got {spec!r}")
+    name, kind = parts[0], parts[1]
+    parse_list(name, "goal")  # same name rules as columns given elsewhere
+    low, high = (parse_number(v, f"goals.{name}") for v in parts[2:4])
+    target = parse_number(parts[4], f"goals.{name}.target") if len(parts) == 5 else None
+    return Goal(name, kind, low, high, target)
+
+
+@rsm.command()
+@click.argument("csv", type=click.Path(exists=True, dir_okay=False))
+@click.option("--goal", "goals", multiple=True, required=True,
+              help="RESPONSE:KIND:LOW:HIGH[:TARGET], KIND one of min, max, target; repeat per response.")
+@click.option("--factors", help="Coded factor columns (default: every X<n> column).")
+@json_option
+@user_errors
+def optimise(csv, goals, factors, as_json):
+    """Derringer-Suich desirability over several responses, each fitted with a quadratic."""
+    from ..rsm.desirability import optimise as run_optimise
+    from ..rsm.fit import fit_second_order
+
+    table = read_table(csv)
+    parsed = [_goal(g) for g in goals]
+    names = parse_list(factors, "factors") or None
+    models = {g.response: fit_second_order(table, g.response, names) for g in parsed}
+    r = run_optimise(models, parsed)
+    text = "\n".join(
+        [f"overall desirability {r['desirability']:.4f} at coded "
+         + ", ".join(f"{n}={v:.4f}" for n, v in zip(r["factors"], r["x"]))]
+        + [f"  {g.response}: predicted {r['predictions'][g.response]:.6g}, d = {r['individual'][g.response]:.4f}"
+           for g in parsed])
+    emit(r, as_json, text)

@@ -1,0 +1,41 @@
+"""`tomatodem deck`: write a runnable deck folder for one solver."""
+
+from pathlib import Path
+
+import click
+
+from ..case import load_case
+from ..shear import PackingCache, default_store
+from ..solvers import SOLVERS, backend
+from ._output import emit, fail, json_option
+
+
+@click.command()
+@click.option("--solver", type=click.Choice(SOLVERS), required=True)
+@click.option("--case", "case_name", required=True, help="Built-in case name or TOML file.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Folder to create.")
+@click.option("--full-length", is_flag=True, help="The whole stem (paper fidelity) instead of the case's preset.")
+@click.option("--plain-contacts", is_flag=True, help="No bonds: plain Hertz contacts only (for cost comparisons).")
+@click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Where packings are cached (default: $TOMATODEM_STORE or ./runs).")
+@json_option
+def deck(solver, case_name, out, full_length, plain_contacts, store, as_json):
+    """Write the shear-test deck of CASE for SOLVER into a new folder OUT."""
+    case = load_case(case_name)
+    if out.exists() and any(out.iterdir()):
+        fail(f"--out: {out} exists and is not empty; choose a new folder")
+    template, profile = backend(solver)
+    length = case.stem.length_m if full_length else None
+    specimen = PackingCache(store or default_store()).specimen(case, length)
+    # Written beside the target and renamed into place, so a failure leaves nothing half-written.
+    tmp = out.with_name(out.name + ".partial")
+    if tmp.exists():
+        fail(f"--out: {tmp} is left from an interrupted write; remove it first")
+    names = template.write(case, specimen, tmp, bonded=not plain_contacts)
+    if out.exists():
+        out.rmdir()
+    tmp.rename(out)
+    argv = profile.argv(out)
+    emit({"solver": solver, "folder": str(out), "files": names, "particles": len(specimen.radii),
+          "bonds": 0 if plain_contacts else len(specimen.bonds), "run": argv},
+         as_json, text=f"wrote {out} ({', '.join(names)})\nrun it there with: {' '.join(argv)}")

@@ -1,0 +1,86 @@
+"""One blade shear test as a run request, and the specimens it needs.
+
+This is the seam between the model (case, specimen, rig) and the runner: ``shear_request``
+renders the deck of one solver for one case into bytes, so the runner can hash, store, run
+and find it again. Packings are cached on disk by ``packing_key``: a calibration varies bond
+parameters only, so it packs each geometry and seed once.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from .features import features as history_features
+from .runner.request import RunRequest
+from .solvers import backend
+from .specimen import Packing, build_packing, packing_key, specimen_from_packing, specimen_length_m
+
+# Generous: a quick run takes a minute, a paper-fidelity run about an hour on one core.
+DEFAULT_TIMEOUT_S = 6 * 3600.0
+
+
+def default_store() -> Path:
+    return Path(os.environ.get("TOMATODEM_STORE", "runs"))
+
+
+class PackingCache:
+    """Packings saved as .npz under ``<store>/packings/<key>.npz``."""
+
+    def __init__(self, store: Path):
+        self.folder = Path(store) / "packings"
+
+    def get(self, case, length_m: float | None = None) -> Packing:
+        import numpy as np
+
+        key = packing_key(case, length_m)
+        path = self.folder / f"{key}.npz"
+        if path.exists():
+            with np.load(path) as data:
+                return Packing(
+                    positions=data["positions"], radii=data["radii"], layer=data["layer"],
+                    layer_names=tuple(case.layer_names),
+                    layer_radii_m=tuple(map(tuple, data["layer_radii_m"].tolist())),
+                    length_m=float(data["length_m"]), diameter_m=float(data["diameter_m"]),
+                    seed=int(data["seed"]), key=key)
+        packing = build_packing(case, length_m)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez(tmp, positions=packing.positions, radii=packing.radii, layer=packing.layer,
+                 layer_radii_m=np.array(packing.layer_radii_m), length_m=packing.length_m,
+                 diameter_m=packing.diameter_m, seed=packing.seed)
+        os.replace(tmp, path)
+        return packing
+
+    def specimen(self, case, length_m: float | None = None):
+        return specimen_from_packing(self.get(case, length_m), case)
+
+
+def blowup_limits(case) -> dict[str, float]:
+    """Caps beyond which a history is a numerical explosion, not a stem: a force 100 times a
+    generous strength of the whole section, and the kinetic energy of the whole specimen
+    moving at 100 times the blade speed."""
+    import math
+
+    area = math.pi * (case.stem.diameter_m / 2) ** 2
+    strongest = max(case.bonds[t].sigma_max_Pa for t in case.bond_type_names)
+    mass = case.material.density_kg_m3 * area * case.stem.length_m
+    speed = 100 * case.test.speed_m_s * case.fidelity.speedup
+    return {"force_N": 100 * strongest * area, "kinetic_energy_J": 0.5 * mass * speed**2}
+
+
+def shear_request(case, solver: str, specimen, label: dict | None = None, bonded: bool = True,
+                  timeout_s: float = DEFAULT_TIMEOUT_S) -> RunRequest:
+    template, profile = backend(solver)
+    with tempfile.TemporaryDirectory(prefix="tomatodem-deck-") as tmp:
+        names = template.write(case, specimen, Path(tmp), bonded=bonded)
+        return RunRequest.from_directory(Path(tmp), names, template, profile, label=dict(label or {}),
+                                         timeout_s=timeout_s, limits=blowup_limits(case))
+
+
+def shear_features(history) -> dict:
+    return history_features(history.table)
+
+
+__all__ = ["PackingCache", "shear_request", "shear_features", "default_store", "specimen_length_m"]

@@ -176,6 +176,8 @@ def run_deck(files: dict[str, bytes], profile, directory: Path, timeout_s: float
         "timeout_s": timeout_s,
         "threads": threads,
         "host": socket.gethostname(),
+        "runner_pid": os.getpid(),   # the process that ran it: the campaign, or a Dask worker
+        "workdir": str(directory),
         "argv": [str(a) for a in profile.argv(directory)],
         "log_tail": tail,
         "error": None if code == 0 else _error_line(tail),

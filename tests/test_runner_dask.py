@@ -1,0 +1,52 @@
+"""The Dask backend on a real LocalCluster: worker processes on loopback run real solver runs
+in their own temp folders and send the folders back to the store as bytes."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from tomatodem.runner import RunStore, run_all
+
+from test_runner_deck import needs_liggghts, settle_features, settle_request
+
+distributed = pytest.importorskip("distributed")
+pytestmark = needs_liggghts
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as c:
+        yield c
+
+
+def test_runs_on_dask_workers_land_in_the_store(cluster, tmp_path):
+    store = RunStore(tmp_path / "store")
+    good = [settle_request(steps=1500 + 100 * i, label={"i": i}) for i in range(4)]
+    bad = settle_request(extra="no_such_command", label={"i": "bad"})
+    results = run_all(store, good + [bad], backend="dask", scheduler=cluster.scheduler_address,
+                      features=settle_features, progress=False, allow_failed=True)
+    assert [r.status for r in results] == ["done"] * 4 + ["failed"]
+    with distributed.Client(cluster) as client:
+        worker_pids = set(client.run(os.getpid).values())
+    assert len(worker_pids) == 2 and os.getpid() not in worker_pids
+    used = set()
+    for req, res in zip(good, results):
+        marker = store.marker(res.run_id)
+        assert marker["runner_pid"] in worker_pids
+        used.add(marker["runner_pid"])
+        # The worker's own temp folder, gone after the bytes were sent: nothing is shared.
+        assert not Path(marker["workdir"]).exists() and str(store.path) not in marker["workdir"]
+        assert res.folder.parent.parent == store.runs_dir
+        assert res.features["samples"] == (1500 + 100 * req.label["i"]) // 100
+        assert store.get(res.run_id)["status"] == "done"
+    assert used == worker_pids  # both workers took runs
+    failed = store.get(bad.run_id)
+    assert failed["failure"] == "crash" and failed["attempts"] == 2 and "Unknown command" in failed["reason"]
+
+    # Asked again through the cluster object, the store answers and no task is submitted.
+    again = run_all(store, good, backend="dask", scheduler=cluster, progress=False)
+    assert all(r.from_store for r in again)

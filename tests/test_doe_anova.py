@@ -1,7 +1,6 @@
 """Screen ANOVA against statsmodels, Lenth's PSE against a hand computation, the half-normal PNG."""
 
 import numpy as np
-import pandas as pd
 import pytest
 import statsmodels.api as sm
 from statsmodels.formula.api import ols

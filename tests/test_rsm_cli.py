@@ -24,6 +24,7 @@ def test_fit_shows_eq11_beside_the_fit_with_both_residual_ss():
     assert "disagree by more than 0.005: X8, X21, X8:X21, X3^2, X8^2, X21^2" in r.output
     assert "row 8 has force_N = 30.7; with 29.1" in r.output
     assert "lack-of-fit F is undefined" in r.output
+    assert "not all orthogonal" in r.output
 
 
 def test_fit_json_and_plots(tmp_path):
@@ -42,6 +43,7 @@ def test_fit_compare_none_and_sequential():
     r = run("rsm", "fit", TABLE5, "--response", "force_N", "--compare", "none", "--ss-type", "sequential")
     assert r.exit_code == 0, r.output
     assert "Eq. 11" not in r.output and "sequential SS" in r.output
+    assert "not all orthogonal" not in r.output  # sequential SS add up to the model SS
 
 
 def test_solve_for_measured_force_with_paper_bounds():
@@ -69,7 +71,6 @@ def test_unreachable_target_and_bad_input():
 
 def test_optimise_meets_two_targets(tmp_path):
     import numpy as np
-    import pandas as pd
 
     df = reference.table("box_behnken")
     # A second response that is a plane: first_peak_N = 18 + 2 X8, targets met on X8 = -0.3.

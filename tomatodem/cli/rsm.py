@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 import numpy as np
+import pandas as pd
 
 from ..errors import CaseError
 from ._output import emit, json_option
@@ -68,7 +69,7 @@ def _published(spec: str, model):
 @user_errors
 def fit(csv, response, factors, ss_type, compare, tolerance, plot_dir, as_json):
     """Fit the full quadratic model; ANOVA, R2 / adjusted / predicted R2, lack of fit."""
-    from ..rsm.fit import compare_coefficients
+    from ..rsm.fit import compare_coefficients, format_equation
 
     model = _fit(csv, response, factors)
     anova = model.anova(ss_type)
@@ -80,17 +81,18 @@ def fit(csv, response, factors, ss_type, compare, tolerance, plot_dir, as_json):
              f"R2 {stats['r2']:.4f}, adjusted R2 {stats['adj_r2']:.4f}, predicted R2 {stats['pred_r2']:.4f} "
              f"(PRESS {stats['press']:.4g}), residual SS {stats['residual_ss']:.6g}",
              f"ANOVA ({ss_type} SS):", fmt_table(anova), model.lack_of_fit_note()]
+    term_ss = anova.set_index("term").loc[list(model.terms), "sum_sq"].sum()
+    model_ss = anova.set_index("term").loc["Model", "sum_sq"]
+    if abs(term_ss - model_ss) > 1e-9 * max(1.0, model_ss):
+        lines.append(f"terms are not all orthogonal: their partial SS sum to {term_ss:.6g}, "
+                     f"not the model SS {model_ss:.6g}; use --ss-type sequential for an additive split")
     label, published = _published(compare, model)
     if published is not None:
-        from ..rsm.fit import format_equation
-
         cmp = compare_coefficients(model, published, tolerance)
         result["comparison"] = {"published": label, **cmp}
         lines += [f"{label}: {format_equation(response, published)}",
                   f"residual SS on these {stats['runs']} runs: fitted {cmp['residual_ss_fitted']:.6g}, "
                   f"{label} {cmp['residual_ss_published']:.6g}"]
-        import pandas as pd
-
         lines.append(fmt_table(pd.DataFrame(cmp["terms"])))
         if cmp["disagreeing_terms"]:
             lines.append(f"disagree by more than {tolerance:g}: {', '.join(cmp['disagreeing_terms'])}")

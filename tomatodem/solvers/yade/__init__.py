@@ -1,0 +1,5 @@
+"""YADE backend: Debian's YADE 2023.02a, driven by a fixed Python script per deck."""
+
+from .profile import PROFILE
+
+__all__ = ["PROFILE"]

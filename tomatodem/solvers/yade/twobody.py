@@ -1,0 +1,78 @@
+"""Two-particle bond scenarios in YADE (see ``tomatodem.solvers.twobody_scenarios``)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import CaseError, SolverError
+from ..render import render
+from ..twobody_scenarios import TwoParticleResult, TwoParticleScenario
+from .bonds import bond_table, write_bond_table
+from .profile import PROFILE, SCRIPT
+
+
+def _motion_context(scenario: TwoParticleScenario):
+    m = scenario.driven
+    if m is None:
+        return None
+    if not m.rotates:
+        return {"rotates": False, "velocity": m.velocity_m_s}
+    w = np.asarray(m.angular_velocity_rad_s, dtype=float)
+    rate = float(np.linalg.norm(w))
+    return {"rotates": True, "centre": m.centre_m, "axis": tuple(float(c) for c in w / rate), "rate": rate}
+
+
+def write_deck(scenario: TwoParticleScenario, workdir: Path, check_every: int = 1) -> None:
+    if scenario.damping_ratio:
+        raise CaseError("bonds.damping_ratio", "YADE's CohFrict law has no viscous bond damping; use 0")
+    b = scenario.bond
+    write_bond_table(workdir / "bonds.npy", bond_table(np.array([[0, 1]]), b.bond_type, b.kn_N_m3, b.ks_N_m3,
+                                                       b.sigma_max_Pa, b.tau_max_Pa, b.radius_m))
+    held = scenario.driven is not None
+    zero = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    text = render(
+        "yade/two_particle.py.j2",
+        stress_criterion=int(scenario.criterion == "stress"),
+        check_every=check_every,
+        p1=scenario.positions_m[0],
+        p2=scenario.positions_m[1],
+        radius=scenario.particle_radius_m,
+        density=scenario.density_kg_m3,
+        v0=zero if held else scenario.initial_velocity_m_s,
+        w0=zero if held else scenario.initial_angular_velocity_rad_s,
+        motion=_motion_context(scenario),
+        dt=scenario.timestep_s,
+        every=scenario.output_every,
+        steps=scenario.steps,
+    )
+    (workdir / SCRIPT).write_text(text)
+
+
+def run_two_particle(scenario: TwoParticleScenario, workdir: Path, check_every: int = 1) -> TwoParticleResult:
+    """``check_every``: steps between evaluations of the stress criterion (YADE itself
+    applies the force limits every step)."""
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    write_deck(scenario, workdir, check_every)
+    PROFILE.run(workdir, timeout_s=120)
+    path = workdir / "samples.npz"
+    if not path.exists():
+        raise SolverError(f"{path} is missing: the script stopped before writing its samples")
+    with np.load(path, allow_pickle=False) as s:
+        step = s["step"].astype(np.int64)
+        return TwoParticleResult(
+            step=step,
+            time_s=step * scenario.timestep_s,
+            position_m=s["position"],
+            velocity_m_s=s["velocity"],
+            angular_velocity_rad_s=s["angular_velocity"],
+            force_N=s["force"],
+            torque_N_m=s["torque"],
+            mass_kg=s["mass"],
+            radius_m=s["radius"],
+            bonds_intact=s["intact"],
+            bond_energy_J=s["bond_energy"],
+        )

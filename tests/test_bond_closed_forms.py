@@ -8,6 +8,8 @@ A free pair checks conservation. Every check is to 1 % unless stated.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -147,3 +149,50 @@ def test_free_pair_conserves_momentum_and_energy(solver, tmp_path):
 
     # Velocity Verlet with the incremental bond: measured 8.7e-5 relative drift.
     assert np.abs(total - total[0]).max() < 1e-3 * total[0]
+
+
+def rotated(v: np.ndarray, axis, angle: float) -> np.ndarray:
+    k = np.asarray(axis, dtype=float)
+    return v * np.cos(angle) + np.cross(k, v) * np.sin(angle) + k * np.dot(k, v) * (1 - np.cos(angle))
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize(
+    "first, axis",
+    [(tb.shear, (0.0, 0.0, 1.0)), (tb.shear, (1.0, 0.0, 0.0)), (tb.bend, (1.0, 0.0, 0.0))],
+    ids=["shear-swing", "shear-spin", "bend-spin"],
+)
+def test_loaded_bond_turns_with_the_pair(solver, first, axis, tmp_path):
+    """Load the bond (shear: force; bend: moment), then turn both particles 90 degrees
+    together about +z (the bond axis swings) or +x (the pair spins about its own axis):
+    the reaction on particle 1 must turn by the same rotation and keep its size."""
+    s = tb.then_turned(first(), axis)
+    r = run_two_particle(solver, s, tmp_path)
+    loaded = list(r.step).index(s.steps)
+    for load in (r.force_N, r.torque_N_m):
+        before, after = load[loaded, 0], load[-1, 0]
+        assert np.linalg.norm(after - rotated(before, axis, 0.5 * np.pi)) < REL * np.linalg.norm(before)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("mode", ["axial", "twist"])
+def test_damping_adds_the_stated_viscous_term(solver, mode, tmp_path):
+    """At constant imposed rate the damping term is a constant offset on the elastic line:
+    2 beta sqrt(m* k_n A) v (axial) or 2 beta sqrt(I* k_s J) w (twist), with reduced mass
+    m* = m1 m2/(m1+m2) and I = 2/5 m r^2."""
+    beta = 0.5
+    s = replace(tb.axial() if mode == "axial" else tb.twist(), damping_ratio=beta)
+    r = run_two_particle(solver, s, tmp_path)
+    m1, m2 = r.mass_kg
+    i1, i2 = r.inertia_kg_m2
+    if mode == "axial":
+        stiffness, rate, inertia = s.bond.kn_N_m3 * s.bond.area_m2, s.driven.velocity_m_s[0], m1 * m2 / (m1 + m2)
+        load, amount = r.force_N[:, 0, 0], r.position_m[:, 1, 0] - r.position_m[0, 1, 0]
+    else:
+        stiffness, rate, inertia = s.bond.ks_N_m3 * s.bond.polar_m4, s.driven.angular_velocity_rad_s[0], i1 * i2 / (i1 + i2)
+        load, amount = r.torque_N_m[:, 0, 0], rotation_angle(r, s)
+    moving = r.step > 0  # the imposed rate acts from the first step on
+    offset = load[moving] - stiffness * amount[moving]
+    expected = 2 * beta * np.sqrt(inertia * stiffness) * rate
+    assert offset.mean() == pytest.approx(expected, rel=REL)
+    assert offset.std() < REL * expected

@@ -7,7 +7,9 @@ between them is the bond's. A bond is made at t = 0, unstressed in this geometry
 
 Either particle 1 is held (zero velocity and spin, not integrated) and particle 2 moves as
 a prescribed rigid body -- the closed-form stiffness and strength checks -- or both move
-freely from given velocities and spins (momentum conservation). A backend implements
+freely from given velocities and spins (momentum conservation). A held scenario may go on
+with a second phase in which both particles are carried together as one rigid body: the
+loaded bond must turn with them (objectivity). A backend implements
 ``run_two_particle(scenario, workdir) -> TwoParticleResult`` in
 ``tomatodem/solvers/<solver>/twobody.py``; :func:`run_two_particle` picks it by name.
 """
@@ -77,6 +79,8 @@ class TwoParticleScenario:
     gap_m: float = 5.0e-5
     damping_ratio: float = 0.0
     driven: RigidMotion | None = None   # None: both particles free
+    carried: RigidMotion | None = None  # after `steps`, both particles move rigidly ...
+    carried_steps: int = 0              # ... for this many more steps
     initial_velocity_m_s: tuple[Vec3, Vec3] = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     initial_angular_velocity_rad_s: tuple[Vec3, Vec3] = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
@@ -85,6 +89,8 @@ class TwoParticleScenario:
             raise ValueError(f"criterion must be one of {CRITERIA}, got {self.criterion!r}")
         if self.steps < 1 or self.output_every < 1:
             raise ValueError("steps and output_every must be >= 1")
+        if (self.carried is None) != (self.carried_steps == 0) or (self.carried and not self.driven):
+            raise ValueError("a carried phase needs carried_steps >= 1 and a driven phase before it")
 
     @property
     def centre_distance_m(self) -> float:
@@ -204,6 +210,18 @@ def to_break(kind: str, criterion: str, bond: BondSpec = BRITTLE_BOND, steps_to_
     s = make(bond=bond, criterion=criterion, steps=steps, name=f"break-{kind}-{criterion}",
              **({"angle_rad": amount} if kind in ("bend", "twist") else {"displacement_m": amount}))
     return replace(s, output_every=1)
+
+
+def then_turned(first: TwoParticleScenario, axis: Vec3, angle_rad: float = 0.5 * math.pi,
+                steps: int = 2000) -> TwoParticleScenario:
+    """``first`` (a held scenario), then both particles turned together by ``angle_rad``
+    about ``axis`` (unit vector) through the contact point: the bond's force and moment
+    must turn by the same rotation and keep their size."""
+    rate = angle_rad / (steps * DT)
+    w = tuple(rate * c for c in axis)
+    return replace(first, name=f"{first.name}-then-turned",
+                   carried=RigidMotion(angular_velocity_rad_s=w, centre_m=first.contact_point_m),
+                   carried_steps=steps)
 
 
 def free_pair(seed: int = 20240607, steps: int = 20000, speed_m_s: float = 1e-2,

@@ -19,8 +19,7 @@ _DUMP_COLUMNS = ("id", "mass", "radius", "x", "y", "z", "vx", "vy", "vz", "omega
                  "omegaz", "fx", "fy", "fz", "tqx", "tqy", "tqz")
 
 
-def _motion_context(scenario: TwoParticleScenario):
-    m = scenario.driven
+def _motion_context(m):
     if m is None:
         return None
     if not m.rotates:
@@ -50,7 +49,9 @@ def write_deck(scenario: TwoParticleScenario, workdir: Path) -> None:
         criterion=_CRITERION_KEYWORD[scenario.criterion],
         broken_of_type=3 + b.bond_type,
         damping=scenario.damping_ratio,
-        motion=_motion_context(scenario),
+        motion=_motion_context(scenario.driven),
+        carried=_motion_context(scenario.carried),
+        carried_steps=scenario.carried_steps,
         dt=scenario.timestep_s,
         every=scenario.output_every,
         steps=scenario.steps,
@@ -79,20 +80,20 @@ def read_dump(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def read_thermo(path: Path) -> np.ndarray:
-    """The deck's thermo block as rows (step, atoms, intact, broken, bond energy J,
-    broken of the bond's type)."""
-    rows, inside = [], False
+    """The deck's thermo blocks as rows (step, atoms, intact, broken, bond energy J,
+    broken of the bond's type); a run's first row repeats the previous run's last."""
+    rows, inside = {}, False
     for line in path.read_text().splitlines():
         fields = line.split()
         if fields[:2] == ["Step", "Atoms"]:
             inside = True
         elif inside and line.startswith("Loop time"):
-            break
+            inside = False
         elif inside:
-            rows.append([float(x) for x in fields])
+            rows.setdefault(int(fields[0]), [float(x) for x in fields])
     if not rows:
         raise SolverError(f"{path}: no thermo output")
-    return np.array(rows)
+    return np.array(list(rows.values()))
 
 
 def run_two_particle(scenario: TwoParticleScenario, workdir: Path) -> TwoParticleResult:

@@ -98,3 +98,20 @@ def test_installed_command_runs():
     p = subprocess.run([str(exe), "doe", "screen", "--json"], capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["resolution"] == 3
+
+
+def test_ascent_from_a_screen_csv_uses_its_significant_factors(tmp_path):
+    design = tmp_path / "screen.csv"
+    run("doe", "screen", "--out", str(design))
+    df = pd.read_csv(design)
+    df["force_N"] = 30 + 2.45 * df["X3"] + 0.48 * df["X8"] + 0.55 * df["X21"] + np.random.default_rng(5).normal(0, 0.6, 32)
+    df.to_csv(design, index=False)
+    r = run("doe", "ascent", "--screen", str(design), "--response", "force_N", "--json")
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.output)
+    assert list(doc["coefficients"]) == ["X3", "X8", "X21"]
+    b = doc["coefficients"]
+    assert doc["coded_step"]["X8"] == pytest.approx(b["X8"] / b["X3"])
+    assert doc["points"][1]["x3_N_m3"] == pytest.approx(2.4e8)  # key X3 moves one coded unit (20 %)
+    r = run("doe", "ascent")
+    assert r.exit_code == 2 and "coef" in r.output

@@ -149,7 +149,11 @@ def screen(n_factors, n_runs, out, aliases, alias_order, case_name, half_range, 
 
 
 @doe.command()
-@click.option("--coef", required=True, help="Coded first-order coefficients, e.g. X3=2.45,X8=0.48,X21=0.55.")
+@click.option("--coef", help="Coded first-order coefficients, e.g. X3=2.45,X8=0.48,X21=0.55.")
+@click.option("--screen", "screen_csv", type=click.Path(exists=True, dir_okay=False),
+              help="Instead of --coef: a screen CSV; its significant factors' coefficients are used.")
+@click.option("--response", help="Response column of --screen.")
+@click.option("--threshold", type=float, default=0.01, show_default=True, help="Significance for --screen.")
 @click.option("--step", type=float, default=1.0, show_default=True, help="Key factor step in coded units.")
 @click.option("--key", help="Key factor (default: largest |coefficient|).")
 @click.option("--key-step-natural", type=float, help="Key factor step in natural units instead of --step.")
@@ -162,13 +166,25 @@ def screen(n_factors, n_runs, out, aliases, alias_order, case_name, half_range, 
 @click.option("--out", type=click.Path(dir_okay=False, writable=True))
 @json_option
 @user_errors
-def ascent(coef, step, key, key_step_natural, natural_steps, points, centres, case_name, half_range, descent, out,
-           as_json):
+def ascent(coef, screen_csv, response, threshold, step, key, key_step_natural, natural_steps, points, centres,
+           case_name, half_range, descent, out, as_json):
     """Path of steepest ascent from the screen's coded coefficients."""
     from .. import reference
+    from ..doe.anova import analyse_screen
     from ..doe.ascent import ascent_path
 
-    coefficients = parse_pairs(coef, "coef")
+    if bool(coef) == bool(screen_csv):
+        raise CaseError("coef", "give either --coef or --screen (with --response)")
+    if screen_csv:
+        if not response:
+            raise CaseError("response", "--screen needs --response")
+        analysis = analyse_screen(read_table(screen_csv), response, threshold=threshold)
+        if not analysis.significant:
+            raise CaseError("screen", f"no factor is significant at p < {threshold:g}; nothing to climb")
+        table = analysis.table.set_index("term")
+        coefficients = {f: float(table.loc[f, "coefficient"]) for f in analysis.significant}
+    else:
+        coefficients = parse_pairs(coef, "coef")
     if case_name:
         centre = _case_centres(case_name, tuple(coefficients))
     elif centres:
@@ -181,7 +197,8 @@ def ascent(coef, step, key, key_step_natural, natural_steps, points, centres, ca
                        natural_steps=parse_pairs(natural_steps, "natural-steps") or None, descent=descent)
     if out:
         path.to_csv(out, index=False)
-    result = {"mode": path.attrs["mode"], "coded_step": path.attrs["coded_step"], "centres": centre,
+    result = {"coefficients": coefficients, "mode": path.attrs["mode"], "coded_step": path.attrs["coded_step"],
+              "centres": centre,
               "points": records(path), "out": out}
     text = (f"steepest {'descent' if descent else 'ascent'}, {path.attrs['mode']}; coded step per point: "
             + ", ".join(f"{f} {s:.4g}" for f, s in path.attrs["coded_step"].items()) + "\n" + fmt_table(path))

@@ -1,0 +1,237 @@
+"""Dense random packing of equal spheres in concentric annular layers of a cylinder.
+
+Each layer is packed on its own: particles are inserted at random inside the region their
+centres may occupy (the annulus shrunk by one particle radius on each side, and the length
+shrunk by one radius at each end), then the overlaps are relaxed away by minimising the
+soft-sphere energy sum(overlap^2)/2 with FIRE (Bitzek et al. 2006, PRL 97, 170201) while the
+centres are held inside their region. Because every particle stays inside its own annulus,
+particles of different layers can touch but never overlap, so the layers are independent
+problems.
+
+Work is done in units of the layer's particle radius (contact distance 2), which makes one
+set of integrator constants fit every layer. Only numpy reductions (pairwise summation,
+sequential bincount) and a KD-tree are used, so the result does not depend on BLAS or the
+number of threads: same inputs, same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+# Solid fraction the particles are inserted at. Random jamming of equal spheres between
+# walls 2 diameters apart (the default xylem) sets in near 0.57; inserting just below it keeps
+# the relaxation short and still clears the required 0.55.
+TARGET_SOLID_FRACTION = 0.565
+# Relaxation stops when no overlap exceeds this fraction of the particle radius: half of the
+# 2 % the specimen must satisfy, so that rounding and later re-checks have room.
+OVERLAP_TOLERANCE = 0.01
+# Part of the algorithm: a change to any of these gives a different packing for the same case.
+PACKING_VERSION = 1
+
+_SKIN = 0.4            # Verlet skin of the candidate pair list, in particle radii
+_DT_START = 0.05       # FIRE time steps in units where mass = stiffness = radius = 1;
+_DT_MAX = 0.4          # the stability limit is about 2 / sqrt(2 * coordination) ~ 0.6
+_MAX_STEPS = 20000
+# A layer is taken as jammed when its overlap energy has fallen by less than this ratio
+# over the last 2 x _STALL_STEPS steps.
+_STALL_STEPS = 500
+_STALL_RATIO = 0.9
+
+
+@dataclass(frozen=True)
+class Annulus:
+    """One layer's region: inner_radius_m = 0 makes it the central disc."""
+
+    inner_radius_m: float
+    outer_radius_m: float
+    particle_radius_m: float
+
+
+def annulus_volume_m3(inner_radius_m: float, outer_radius_m: float, length_m: float) -> float:
+    return math.pi * (outer_radius_m**2 - inner_radius_m**2) * length_m
+
+
+def sphere_volume_m3(radius_m: float) -> float:
+    return 4.0 / 3.0 * math.pi * radius_m**3
+
+
+def target_count(annulus: Annulus, length_m: float, solid_fraction: float = TARGET_SOLID_FRACTION) -> int:
+    return int(round(solid_fraction * annulus_volume_m3(annulus.inner_radius_m, annulus.outer_radius_m, length_m) / sphere_volume_m3(annulus.particle_radius_m)))
+
+
+def centre_bounds(annulus: Annulus, length_m: float) -> tuple[float, float, float]:
+    """(rho_min, rho_max, half_length) of the particle centres, in metres.
+
+    The central disc has no inner wall: its centres may reach the axis.
+    """
+    r = annulus.particle_radius_m
+    rho_min = annulus.inner_radius_m + r if annulus.inner_radius_m > 0 else 0.0
+    return rho_min, annulus.outer_radius_m - r, length_m / 2 - r
+
+
+def random_centres(rng: np.random.Generator, rho_min: float, rho_max: float, half_length: float, n: int) -> np.ndarray:
+    """n points uniform in the volume of the annular cylinder, axis along x."""
+    rho = np.sqrt(rng.uniform(rho_min**2, rho_max**2, n))
+    theta = rng.uniform(0.0, 2.0 * math.pi, n)
+    x = rng.uniform(-half_length, half_length, n)
+    return np.column_stack([x, rho * np.cos(theta), rho * np.sin(theta)])
+
+
+def hold_inside(p: np.ndarray, v: np.ndarray, rho_min: float, rho_max: float, half_length: float) -> None:
+    """Put centres back inside their region (in place) and stop their motion through the wall."""
+    ends = np.abs(p[:, 0]) > half_length
+    p[ends, 0] = np.clip(p[ends, 0], -half_length, half_length)
+    v[ends, 0] = 0.0
+    rho = np.hypot(p[:, 1], p[:, 2])
+    out = (rho > rho_max) | (rho < rho_min)
+    if not out.any():
+        return
+    r = rho[out]
+    # A centre exactly on the axis has no radial direction; any direction is as good as another.
+    u = np.where(r[:, None] > 0, p[out, 1:] / np.where(r > 0, r, 1.0)[:, None], np.array([1.0, 0.0]))
+    p[out, 1:] = u * np.clip(r, rho_min, rho_max)[:, None]
+    v[out, 1:] -= (v[out, 1:] * u).sum(axis=1)[:, None] * u
+
+
+def contact_forces(p: np.ndarray, pairs: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Forces -dE/dp of E = sum(max(0, 2 - d)^2)/2 over candidate pairs, E, and the largest overlap."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    dv = p[j] - p[i]
+    d = np.sqrt((dv * dv).sum(axis=1))
+    overlap = 2.0 - d
+    touching = overlap > 0
+    forces = np.zeros_like(p)
+    if not touching.any():
+        return forces, 0.0, 0.0
+    i, j, o = i[touching], j[touching], overlap[touching]
+    f = (o / d[touching])[:, None] * dv[touching]
+    n = len(p)
+    for k in range(3):
+        forces[:, k] = np.bincount(j, f[:, k], n) - np.bincount(i, f[:, k], n)
+    return forces, 0.5 * float((o * o).sum()), float(o.max())
+
+
+def overlaps(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Touching pairs (K,2) and their overlaps (K,), radius units."""
+    pairs = cKDTree(p).query_pairs(2.0, output_type="ndarray")
+    if len(pairs) == 0:
+        return pairs.reshape(0, 2), np.zeros(0)
+    o = 2.0 - np.linalg.norm(p[pairs[:, 1]] - p[pairs[:, 0]], axis=1)
+    return pairs, o
+
+
+def overlap_per_particle(p: np.ndarray) -> np.ndarray:
+    """Sum of each particle's overlaps (radius units): how much it is in the way."""
+    pairs, o = overlaps(p)
+    return np.bincount(pairs[:, 0], o, len(p)) + np.bincount(pairs[:, 1], o, len(p))
+
+
+def excess_fraction(p: np.ndarray) -> float:
+    """Fraction of particles to remove so that a jammed layer can relax.
+
+    Relaxing a mean overlap o (radius units, contact distance 2) needs lengths scaled by
+    about 1 + o/2, i.e. volumes by 1 + 1.5 o: that much solid is too much.
+    """
+    _, o = overlaps(p)
+    return 1.5 * float(o.mean()) if len(o) else 0.0
+
+
+def relax(p: np.ndarray, rho_min: float, rho_max: float, half_length: float,
+          tolerance: float = OVERLAP_TOLERANCE, max_steps: int = _MAX_STEPS) -> tuple[np.ndarray, bool]:
+    """FIRE minimisation of the overlap energy (radius units). Returns (positions, converged).
+
+    Gives up early (not converged) once the energy has stopped falling, which is what a
+    jammed layer does: its energy settles at a positive minimum.
+    """
+    p = p.copy()
+    v = np.zeros_like(p)
+    dt, alpha, n_positive = _DT_START, 0.1, 0
+    reference = None
+    history = []
+    for step in range(max_steps):
+        # Rebuild the candidate list only when some centre has moved half a skin: until then
+        # every pair that can touch is already in it.
+        if reference is None or np.max(((p - reference) ** 2).sum(axis=1)) > (_SKIN / 2) ** 2:
+            pairs = cKDTree(p).query_pairs(2.0 + _SKIN, output_type="ndarray")
+            reference = p.copy()
+        forces, energy, worst = contact_forces(p, pairs)
+        if worst <= tolerance:
+            return p, True
+        if step % _STALL_STEPS == 0:
+            history.append(energy)
+            if len(history) > 2 and energy > _STALL_RATIO * history[-3]:
+                return p, False
+        power = (forces * v).sum()
+        if power > 0:
+            f_norm = math.sqrt((forces * forces).sum())
+            v_norm = math.sqrt((v * v).sum())
+            v = (1 - alpha) * v + alpha * forces * (v_norm / f_norm)
+            n_positive += 1
+            if n_positive > 5:
+                dt, alpha = min(dt * 1.1, _DT_MAX), alpha * 0.99
+        else:
+            v[:] = 0.0
+            dt, alpha, n_positive = dt * 0.5, 0.1, 0
+        v += forces * dt
+        p += v * dt
+        hold_inside(p, v, rho_min, rho_max, half_length)
+    return p, False
+
+
+def pack_annulus(annulus: Annulus, length_m: float, rng: np.random.Generator,
+                 solid_fraction: float = TARGET_SOLID_FRACTION) -> np.ndarray:
+    """Centres (n,3) in metres, axis along x through y = z = 0, x centred on 0.
+
+    If the layer jams before its target (a geometry too thin or short for the target), the
+    most crowded particles are removed, as many as the residual overlaps say are too many,
+    and the rest relaxed again; so the result always meets the overlap tolerance and is about
+    as dense as the layer allows.
+    """
+    scale = annulus.particle_radius_m
+    bounds = tuple(b / scale for b in centre_bounds(annulus, length_m))
+    p = random_centres(rng, *bounds, target_count(annulus, length_m, solid_fraction))
+    while True:
+        p, converged = relax(p, *bounds)
+        if converged:
+            return p * scale
+        drop = max(1, math.ceil(excess_fraction(p) * len(p)))
+        crowding = overlap_per_particle(p)
+        keep = np.sort(np.argsort(-crowding, kind="stable")[drop:])
+        p = p[keep]
+
+
+def layer_rngs(seed: int, n_layers: int) -> list[np.random.Generator]:
+    """One independent stream per layer, so a change to one layer leaves the others alone."""
+    return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n_layers)]
+
+
+def pack_layers(annuli: list[Annulus], length_m: float, seed: int,
+                solid_fraction: float = TARGET_SOLID_FRACTION) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions (N,3) m about the axis y = z = 0, radii (N,) m and layer index (N,) int8, inside-out."""
+    parts = [pack_annulus(a, length_m, rng, solid_fraction) for a, rng in zip(annuli, layer_rngs(seed, len(annuli)))]
+    positions = np.concatenate(parts)
+    radii = np.concatenate([np.full(len(p), a.particle_radius_m) for p, a in zip(parts, annuli)])
+    layer = np.concatenate([np.full(len(p), k, dtype=np.int8) for k, p in enumerate(parts)])
+    return positions, radii, layer
+
+
+def largest_overlap(positions: np.ndarray, radii: np.ndarray) -> tuple[float, float]:
+    """(largest overlap in m, largest overlap / smaller radius of its pair) over all pairs."""
+    tree = cKDTree(positions)
+    pairs = tree.query_pairs(2.0 * float(radii.max()), output_type="ndarray")
+    if len(pairs) == 0:
+        return 0.0, 0.0
+    i, j = pairs[:, 0], pairs[:, 1]
+    overlap = radii[i] + radii[j] - np.linalg.norm(positions[j] - positions[i], axis=1)
+    relative = overlap / np.minimum(radii[i], radii[j])
+    return max(0.0, float(overlap.max())), max(0.0, float(relative.max()))
+
+
+def solid_fractions(radii: np.ndarray, layer: np.ndarray, layer_radii_m, length_m: float) -> np.ndarray:
+    """Solid volume of each layer's particles over its annulus volume; layer_radii_m: (inner, outer) per layer."""
+    solid = np.bincount(layer, 4.0 / 3.0 * np.pi * radii**3, len(layer_radii_m))
+    return solid / np.array([annulus_volume_m3(lo, hi, length_m) for lo, hi in layer_radii_m])

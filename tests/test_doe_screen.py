@@ -94,7 +94,8 @@ def test_frame_has_std_order_and_coded_columns(paper):
     assert df["std_order"].tolist() == list(range(1, 33))
 
 
-@pytest.mark.parametrize("factors,runs,field", [(21, 30, "runs"), (32, 32, "factors"), (0, 8, "factors")])
+@pytest.mark.parametrize("factors,runs,field", [(21, 30, "runs"), (32, 32, "factors"), (0, 8, "factors"),
+                                                (3, 32, "runs")])
 def test_bad_sizes_are_refused_by_field(factors, runs, field):
     with pytest.raises(CaseError) as exc:
         default_generators(factors, runs)
@@ -116,3 +117,9 @@ def test_coded_to_natural_uses_relative_half_range():
         coded_to_natural(coded, {"X3": 2e8}, 1.5)
     with pytest.raises(CaseError, match="centres.X3"):
         coded_to_natural(coded, {"X3": float("nan")})
+
+
+def test_full_factorial_when_factors_equal_base():
+    d = FractionalFactorial.standard(5, 32)
+    assert d.resolution == float("inf") and len(d.defining_relation[0]) == 0
+    assert d.aliases(Effect(1), max_order=5) == []

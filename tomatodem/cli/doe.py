@@ -126,7 +126,7 @@ def screen(n_factors, n_runs, out, aliases, alias_order, case_name, half_range, 
         frame.to_csv(out, index=False)
     info = design.describe()
     xtx = design.matrix.T @ design.matrix
-    info["orthogonal"] = bool(np.array_equal(xtx, n_runs * np.eye(n_factors)))
+    info["orthogonal"] = bool(np.array_equal(xtx, design.n_runs * np.eye(n_factors)))
     info["out"] = out
     if aliases:
         info["aliases"] = design.main_effect_aliases(alias_order)
@@ -136,8 +136,8 @@ def screen(n_factors, n_runs, out, aliases, alias_order, case_name, half_range, 
     else:
         info["design"] = records(frame)
     lines = [
-        f"2^({n_factors}-{n_factors - (n_runs.bit_length() - 1)}) design: {n_factors} factors, {design.n_runs} runs, "
-        f"resolution {info['resolution']}; X^T X = {n_runs} I: {info['orthogonal']}",
+        f"2^({n_factors}-{n_factors - (design.n_runs.bit_length() - 1)}) design: {n_factors} factors, "
+        f"{design.n_runs} runs, resolution {info['resolution']}; X^T X = {design.n_runs} I: {info['orthogonal']}",
         "generators: " + "  ".join(f"{f}={g}" for f, g in info["generators"].items()),
         "defining words by length: " + ", ".join(f"{k}: {v}" for k, v in info["word_length_pattern"].items()),
     ]

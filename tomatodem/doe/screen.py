@@ -48,8 +48,9 @@ def default_generators(n_factors: int, n_runs: int) -> list[str]:
         raise CaseError("runs", f"at most 2^{len(LETTERS)}, got {n_runs}")
     if not 1 <= n_factors <= n_runs - 1:
         raise CaseError("factors", f"must be 1..{n_runs - 1} for {n_runs} runs, got {n_factors}")
-    if n_factors <= n_base:
-        return list(LETTERS[:n_factors])  # a full factorial needs fewer runs; keep what was asked
+    if n_factors < n_base:
+        raise CaseError("runs", f"{n_factors} factors need at most 2^{n_factors} = {2**n_factors} runs (full factorial); "
+                                f"{n_runs} would replicate it")
     base = list(LETTERS[:n_base])
     interactions = [
         "".join(combo)

@@ -66,7 +66,7 @@ def test_saturated_design_falls_back_to_lenth():
     df["y"] = 5 + 3 * df["X1"] - 2 * df["X4"] + 0.05 * df["X2"] - 0.04 * df["X3"] + 0.03 * df["X5"] + 0.02 * df["X6"] - 0.01 * df["X7"]
     result = analyse_screen(df, "y", threshold=0.05)
     assert result.method == "lenth"
-    assert result.pse > 0
+    assert result.lenth["pse"] > 0 and result.lenth["sme"] > result.lenth["me"] > result.lenth["pse"]
     assert result.significant == ["X1", "X4"]
 
 
@@ -97,3 +97,11 @@ def test_half_normal_png_is_written_and_deterministic(screen_data, tmp_path):
     data = a.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
     assert data == b.read_bytes()
+
+
+@pytest.mark.parametrize("m,t_me,t_sme", [(7, 3.76, 9.01), (15, 2.57, 5.22)])
+def test_lenth_margins_match_lenths_published_multipliers(m, t_me, t_sme):
+    # Lenth (1989), Technometrics 31, Table 1: ME and SME as multiples of PSE.
+    out = lenth(np.linspace(0.1, 1.0, m))
+    assert out["me"] / out["pse"] == pytest.approx(t_me, abs=0.01)
+    assert out["sme"] / out["pse"] == pytest.approx(t_sme, abs=0.01)

@@ -250,7 +250,9 @@ def anova(csv, response, factors, threshold, plot, as_json):
         head = (f"ANOVA (partial SS), residual df {result.residual['df']}, MS {result.residual['mean_sq']:.6g}; "
                 f"model F {result.model['F']:.6g}, p {result.model['p']:.3g}")
     else:
-        head = f"no residual df: Lenth's PSE = {result.pse:.6g} (t on {len(t) / 3:.3g} df)"
+        m = result.lenth
+        head = (f"no residual df: Lenth's PSE = {m['pse']:.6g} (t on {m['df']:.3g} df); |effect| margin of error "
+                f"ME = {m['me']:.6g}, simultaneous SME = {m['sme']:.6g} (alpha 0.05)")
     text = "\n".join([head, fmt_table(t), f"significant at p < {threshold:g}: {', '.join(result.significant) or 'none'}"]
                      + ([f"half-normal plot written to {plot}"] if plot else []))
     emit(out, as_json, text)

@@ -70,9 +70,9 @@ class ScreenAnalysis:
     method: str               # "anova" (residual df > 0) or "lenth" (saturated)
     threshold: float
     table: pd.DataFrame       # per factor: effect, coefficient, sum_sq, df, mean_sq, F, t, p, significant
-    model: dict               # the Model row (anova) or None-like values (lenth)
+    model: dict               # the Model row (anova); total SS and df (lenth)
     residual: dict
-    pse: float | None
+    lenth: dict | None        # pse, df, me, sme (margins of error of an effect) when saturated
 
     @property
     def significant(self) -> list[str]:
@@ -85,7 +85,7 @@ class ScreenAnalysis:
             "significant": self.significant,
             "model": self.model,
             "residual": self.residual,
-            "lenth_pse": self.pse,
+            "lenth": self.lenth,
             "terms": self.table.to_dict(orient="records"),
         }
 
@@ -111,7 +111,7 @@ def analyse_screen(df: pd.DataFrame, response: str, factors: list[str] | None = 
             table[col] = terms[col].to_numpy()
         model = anova.iloc[0].drop("term").to_dict()
         residual = anova.iloc[-1].drop("term").to_dict()
-        method, pse = "anova", None
+        method, margins = "anova", None
     else:
         result = lenth(table["effect"].to_numpy())
         table["sum_sq"] = len(y) * coef**2
@@ -119,6 +119,6 @@ def analyse_screen(df: pd.DataFrame, response: str, factors: list[str] | None = 
         table["p"] = result["p"]
         model = {"sum_sq": fit.sst, "df": fit.df_model}
         residual = {"sum_sq": 0.0, "df": 0}
-        method, pse = "lenth", result["pse"]
+        method, margins = "lenth", {k: result[k] for k in ("pse", "df", "me", "sme")}
     table["significant"] = table["p"] < threshold
-    return ScreenAnalysis(method, threshold, table, model, residual, pse)
+    return ScreenAnalysis(method, threshold, table, model, residual, margins)

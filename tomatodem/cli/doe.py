@@ -131,9 +131,7 @@ def screen(n_factors, n_runs, out, aliases, alias_order, case_name, half_range, 
     if aliases:
         info["aliases"] = design.main_effect_aliases(alias_order)
         info["alias_order"] = alias_order
-    if not as_json:
-        info["design"] = None
-    else:
+    if as_json:
         info["design"] = records(frame)
     lines = [
         f"2^({n_factors}-{n_factors - (design.n_runs.bit_length() - 1)}) design: {n_factors} factors, "

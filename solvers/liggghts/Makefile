@@ -28,7 +28,9 @@ all: $(TARGET)
 
 $(TARGET): $(SOURCES) $(HEADERS) $(SRCDIR)/Makefile
 	@mkdir -p $(BUILD)
-	cd $(SRCDIR) && $(CXX) $(CXXFLAGS) -DTOMATODEM_SOURCE_SHA256='"$(SRC_SHA)"' -o $@ $(notdir $(SOURCES)) $(LDLIBS)
+	cd $(SRCDIR) && $(CXX) $(CXXFLAGS) -DTOMATODEM_SOURCE_SHA256='"$(SRC_SHA)"' -o $@.tmp $(notdir $(SOURCES)) $(LDLIBS)
+	@# Renamed into place so runs already using the old binary are never handed a half-written file.
+	mv -f $@.tmp $@
 
 clean:
 	rm -f $(TARGET)

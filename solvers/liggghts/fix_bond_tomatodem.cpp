@@ -16,6 +16,9 @@
 //     stress: sigma = -F_n/A + 2|M_t| R_b/J > sigma_max  or  tau = |F_t|/A + |M_n| R_b/J > tau_max
 //     force:  sigma = -F_n/A > sigma_max                  or  tau = |F_t|/A > tau_max
 //   (force matches YADE's CohFrict law, which never breaks a bond on moments).
+//   With `separation F` (F > 0) a bond also breaks when the centre distance exceeds
+//   F (r_a + r_b): EDEM keeps a bond only while the two contact spheres (radius F r)
+//   overlap, and its contact - with the bond on it - ends when they part.
 // * Optional damping with ratio beta of the critical value for each bond mode, not
 //   stored and not part of the breakage test:
 //     F_n,d = -2 beta sqrt(m* k_n A) v_n,    F_t,d = -2 beta sqrt(m* k_s A) v_t,
@@ -63,7 +66,10 @@ inline void cross(const double *a, const double *b, double *out) {
 }
 
 // Rotation carrying unit vector n0 onto unit vector n1 about n0 x n1 (Rodrigues, written
-// with the unnormalised axis so no division by sin), then a turn by phi about n1.
+// with the unnormalised axis so no division by sin), then a turn by phi about n1 as a
+// Cayley rotation, which is exactly orthogonal and needs no libm (sin/cos differ in the
+// last bit between libm's CPU-dependent variants); its angle 2 atan(phi/2) differs from
+// phi by phi^3/12, 1e-10 relative at phi = 1e-3 rad per step.
 // Ends by removing the round-off normal component: v must stay perpendicular to n1.
 void turn_with_bond(double *v, const double *n0, const double *n1, double phi) {
   double k[3], kv[3], r[3];
@@ -73,13 +79,12 @@ void turn_with_bond(double *v, const double *n0, const double *n1, double phi) {
   const double kdotv = dot(k, v) / (1.0 + c);
   for (int d = 0; d < 3; d++) r[d] = v[d] * c + kv[d] + k[d] * kdotv;
 
+  const double rn = dot(r, n1);
+  for (int d = 0; d < 3; d++) r[d] -= rn * n1[d];
   double nr[3];
   cross(n1, r, nr);
-  const double cp = std::cos(phi), sp = std::sin(phi);
-  for (int d = 0; d < 3; d++) v[d] = r[d] * cp + nr[d] * sp;
-
-  const double vn = dot(v, n1);
-  for (int d = 0; d < 3; d++) v[d] -= vn * n1[d];
+  const double t = 0.5 * phi, scale = 1.0 / (1.0 + t * t);
+  for (int d = 0; d < 3; d++) v[d] = ((1.0 - t * t) * r[d] + 2.0 * t * nr[d]) * scale;
 }
 
 bool parse_double(const std::string &s, double &out) {
@@ -101,7 +106,8 @@ bool parse_positive_int(const std::string &s, long &out) {
 }  // namespace
 
 FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
-    : Fix(lmp, narg, arg), criterion_(STRESS), damping_(0.0), breaklog_(NULL), nbroken_(0) {
+    : Fix(lmp, narg, arg), criterion_(STRESS), damping_(0.0), separation_(0.0), breaklog_(NULL),
+      nbroken_(0) {
   for (int t = 0; t < MAX_TYPES; t++) nbroken_type_[t] = 0;
 
   if (comm->nprocs > 1)
@@ -124,6 +130,9 @@ FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
     } else if (std::strcmp(key, "damping") == 0) {
       if (!parse_double(val, damping_) || damping_ < 0.0)
         error->all(FLERR, "fix tomatodem/bond: damping must be a finite ratio >= 0");
+    } else if (std::strcmp(key, "separation") == 0) {
+      if (!parse_double(val, separation_) || separation_ < 0.0)
+        error->all(FLERR, "fix tomatodem/bond: separation must be a finite factor >= 0 (0: off)");
     } else if (std::strcmp(key, "breaklog") == 0) {
       logfile = arg[iarg + 1];
     } else {
@@ -277,7 +286,8 @@ void FixBondTomatodem::apply(bool advance) {
     double n[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
     domain->minimum_image(n);
     const double len = std::sqrt(dot(n, n));
-    for (int d = 0; d < 3; d++) n[d] /= len;
+    const double inv_len = 1.0 / len;
+    for (int d = 0; d < 3; d++) n[d] *= inv_len;
     const double la = len * radius[i] / (radius[i] + radius[j]);
     const double lb = len - la;
     double arm_a[3], arm_b[3];  // c - x_a, c - x_b
@@ -323,13 +333,15 @@ void FixBondTomatodem::apply(bool advance) {
         tau += std::fabs(b.mn) * b.rb / b.polar;
       }
       const bool by_sigma = sigma > b.sigma_max, by_tau = tau > b.tau_max;
-      if (by_sigma || by_tau) {
+      const bool by_gap = separation_ > 0.0 && len > separation_ * (radius[i] + radius[j]);
+      if (by_sigma || by_tau || by_gap) {
         b.broken = true;
         nbroken_++;
         nbroken_type_[b.type - 1]++;
         double c[3];
         for (int d = 0; d < 3; d++) c[d] = x[i][d] + arm_a[d];
-        log_break(b, c, sigma, tau, by_sigma, by_tau);
+        log_break(b, c, sigma, tau,
+                  by_sigma && by_tau ? "sigma+tau" : by_sigma ? "sigma" : by_tau ? "tau" : "separation");
         continue;
       }
     }
@@ -367,9 +379,8 @@ void FixBondTomatodem::apply(bool advance) {
 }
 
 void FixBondTomatodem::log_break(const Bond &b, const double *at, double sigma, double tau,
-                                 bool by_sigma, bool by_tau) {
+                                 const char *which) {
   if (!breaklog_) return;
-  const char *which = by_sigma && by_tau ? "sigma+tau" : (by_sigma ? "sigma" : "tau");
   std::fprintf(breaklog_, "%ld,%.17g,%d,%d,%d,%.17g,%.17g,%.17g,%s,%.17g,%.17g\n",
                static_cast<long>(update->ntimestep), update->get_cur_time(), b.type, b.tag[0],
                b.tag[1], at[0], at[1], at[2], which, sigma, tau);

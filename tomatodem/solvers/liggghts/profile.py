@@ -51,10 +51,13 @@ class LiggghtsProfile:
         # pool of runs does not oversubscribe the cores.
         return {"OMP_NUM_THREADS": str(threads)}
 
+    def _require(self) -> None:
+        if not self.executable.exists():
+            raise SolverError(f"{self.executable} is missing: run `make launcher` (or `make -C solvers/liggghts`)")
+
     @cached_property
     def version(self) -> str:
-        if not self.executable.exists():
-            raise SolverError(f"{self.executable} is missing: run `make -C {SOURCE_DIR}`")
+        self._require()
         proc = subprocess.run([str(self.executable), "--version"], capture_output=True, text=True)
         if proc.returncode != 0:
             raise SolverError(f"{self.executable} --version failed: {proc.stderr}")
@@ -70,6 +73,7 @@ class LiggghtsProfile:
 
     def run(self, directory: Path, timeout_s: float | None = None) -> None:
         """Run the deck folder to completion; a non-zero exit or an ERROR line raises."""
+        self._require()
         env = {**os.environ, **self.env()}
         proc = subprocess.run(self.argv(directory), cwd=directory, env=env, capture_output=True,
                               text=True, timeout=timeout_s)

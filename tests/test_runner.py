@@ -47,6 +47,8 @@ def test_identical_request_is_answered_from_the_store_without_a_solver(tmp_path)
     row = store.get(first.run_id)
     assert row["status"] == "done" and row["exit_code"] == 0 and row["attempts"] == 1
     assert row["features"] == first.features and first.features["samples"] == 20
+    # One single-threaded solver: it cannot have used more CPU than the time it ran.
+    assert 0 < row["cpu_s"] <= row["wall_s"] * 1.05
 
     # Same deck and build, different label and timeout: the same run.
     again = settle_request(counter=str(counter), label={"point": "renamed"}, timeout_s=5.0)
@@ -185,3 +187,19 @@ def test_progress_lines_and_bad_arguments(tmp_path):
         run_all(tmp_path / "store", reqs, jobs=0)
     with pytest.raises(CaseError, match="backend"):
         run_all(tmp_path / "store2", [settle_request(steps=999)], backend="slurm")
+
+
+def test_a_store_from_before_the_cpu_column_is_migrated(tmp_path):
+    import sqlite3
+
+    (tmp_path / "old").mkdir()
+    db = sqlite3.connect(tmp_path / "old" / "index.sqlite")
+    db.execute("CREATE TABLE runs (run_id TEXT PRIMARY KEY, solver TEXT NOT NULL, status TEXT NOT NULL,"
+               " label TEXT NOT NULL DEFAULT '{}', identity TEXT NOT NULL DEFAULT '{}', created_at REAL NOT NULL,"
+               " started_at REAL, finished_at REAL, wall_s REAL, timeout_s REAL, exit_code INTEGER,"
+               " attempts INTEGER NOT NULL DEFAULT 0, failure TEXT, reason TEXT, log_tail TEXT, features TEXT,"
+               " owner_host TEXT, owner_pid INTEGER, owner_start TEXT)")
+    db.commit()
+    db.close()
+    [res] = run_all(tmp_path / "old", [settle_request()], jobs=1, progress=False)
+    assert RunStore(tmp_path / "old").get(res.run_id)["cpu_s"] > 0

@@ -113,8 +113,21 @@ def _clear(directory: Path) -> None:
             entry.unlink()
 
 
-def _launch_once(profile, directory: Path, env: dict, timeout_s: float, cancel: threading.Event) -> tuple[int | None, str]:
-    """One solver process; returns (exit code or None, how it ended: exited/timeout/cancelled)."""
+def _reap(proc: subprocess.Popen, block: bool) -> float | None:
+    """Reap the solver if it has exited; return its CPU seconds (from wait4), else None.
+
+    wait4 instead of Popen.wait, because its rusage is the only record of the CPU time the run
+    got: wall time over CPU time shows how contended the machine was.
+    """
+    pid, status, usage = os.wait4(proc.pid, 0 if block else os.WNOHANG)
+    if pid == 0:
+        return None
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _launch_once(profile, directory: Path, env: dict, timeout_s: float, cancel) -> tuple[int | None, str, float]:
+    """One solver process: (exit code or None, how it ended: exited/timeout/cancelled, CPU seconds)."""
     argv = [str(a) for a in profile.argv(directory)]
     with open(directory / OUTPUT_NAME, "wb") as out:
         proc = subprocess.Popen(argv, cwd=directory, env=env, stdin=subprocess.DEVNULL, stdout=out,
@@ -123,19 +136,14 @@ def _launch_once(profile, directory: Path, env: dict, timeout_s: float, cancel: 
     deadline = time.monotonic() + timeout_s
     try:
         while True:
-            try:
-                code = proc.wait(timeout=_POLL_S)
-                return code, "exited"
-            except subprocess.TimeoutExpired:
-                pass
-            if cancel.is_set():
+            cpu = _reap(proc, block=False)
+            if cpu is not None:
+                return proc.returncode, "exited", cpu
+            how = "cancelled" if cancel.is_set() else "timeout" if time.monotonic() > deadline else None
+            if how:
                 _kill_group(proc)
-                proc.wait()
-                return None, "cancelled"
-            if time.monotonic() > deadline:
-                _kill_group(proc)
-                proc.wait()
-                return None, "timeout"
+                return None, how, _reap(proc, block=True)
+            time.sleep(_POLL_S)
     finally:
         # Whatever the solver forked must not outlive the run either.
         _kill_group(proc)
@@ -154,12 +162,13 @@ def run_deck(files: dict[str, bytes], profile, directory: Path, timeout_s: float
     env = solver_env(profile, threads)
     started = time.time()
     t0 = time.monotonic()
-    attempts, first_error = 0, None
+    attempts, first_error, cpu_s = 0, None, 0.0
     while True:
         _clear(directory)
         _write_deck(files, directory)
         attempts += 1
-        code, how = _launch_once(profile, directory, env, timeout_s, cancel)
+        code, how, cpu = _launch_once(profile, directory, env, timeout_s, cancel)
+        cpu_s += cpu
         if how == "exited" and code != 0 and attempts == 1 and not cancel.is_set():
             first_error = f"exit code {code}: {_error_line(log_tail(directory, files))}"
             continue
@@ -173,6 +182,7 @@ def run_deck(files: dict[str, bytes], profile, directory: Path, timeout_s: float
         "started_at": started,
         "finished_at": started + wall,
         "wall_s": wall,
+        "cpu_s": cpu_s,
         "timeout_s": timeout_s,
         "threads": threads,
         "host": socket.gethostname(),

@@ -41,6 +41,7 @@ CREATE TABLE IF NOT EXISTS runs (
     started_at  REAL,
     finished_at REAL,
     wall_s      REAL,
+    cpu_s       REAL,
     timeout_s   REAL,
     exit_code   INTEGER,
     attempts    INTEGER NOT NULL DEFAULT 0,
@@ -54,6 +55,8 @@ CREATE TABLE IF NOT EXISTS runs (
 );
 CREATE INDEX IF NOT EXISTS runs_status ON runs (status);
 """
+# Columns added after the first release, for stores created before them.
+_ADDED_COLUMNS = (("cpu_s", "REAL"),)
 
 # Failures a rerun cannot cure: the same deck on the same build fails the same way. A timeout
 # is rerun only with a longer timeout; anything else (a lost Dask worker) is always rerun.
@@ -120,6 +123,18 @@ class RunStore:
         self._db.execute("PRAGMA journal_mode = WAL")
         self._db.execute("PRAGMA synchronous = NORMAL")
         self._db.executescript(_SCHEMA)
+        self._migrate()
+
+    def _migrate(self):
+        """Add columns that stores created by an older version lack."""
+        have = {r["name"] for r in self._db.execute("PRAGMA table_info(runs)")}
+        for name, decl in _ADDED_COLUMNS:
+            if name not in have:
+                try:
+                    self._db.execute(f"ALTER TABLE runs ADD COLUMN {name} {decl}")
+                except sqlite3.OperationalError as exc:  # another process added it first
+                    if "duplicate column" not in str(exc):
+                        raise
 
     def close(self):
         self._db.close()
@@ -250,9 +265,10 @@ class RunStore:
         with self._write():
             self._db.execute(
                 "UPDATE runs SET status = ?, failure = ?, reason = ?, features = ?, started_at = ?,"
-                " finished_at = ?, wall_s = ?, exit_code = ?, attempts = ?, log_tail = ? WHERE run_id = ?",
+                " finished_at = ?, wall_s = ?, cpu_s = ?, exit_code = ?, attempts = ?, log_tail = ?"
+                " WHERE run_id = ?",
                 (status, failure, reason, None if features is None else json.dumps(features, sort_keys=True),
-                 marker.get("started_at"), marker.get("finished_at"), marker.get("wall_s"),
+                 marker.get("started_at"), marker.get("finished_at"), marker.get("wall_s"), marker.get("cpu_s"),
                  marker.get("exit_code"), marker.get("attempts", 0), marker.get("log_tail"), run_id))
 
     # ---- housekeeping ----------------------------------------------------------------------

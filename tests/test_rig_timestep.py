@@ -61,13 +61,15 @@ def test_quad_triangles_cover_the_area():
     assert len(tris) == 2 * 5 * 3
 
 
-def test_anvil_tops_at_zero_with_the_slot_open():
+def test_anvil_tops_at_zero_with_the_slot_open_below():
     tris = anvil_triangles(slot=1.3e-3, half_length=6e-3, width=12e-3, depth=3e-3)
     verts = tris.reshape(-1, 3)
     assert verts[:, 2].max() == pytest.approx(0.0) and verts[:, 2].min() == pytest.approx(-3e-3)
     top = tris[np.all(np.isclose(tris[:, :, 2], 0.0), axis=1)]
     centroid_x = np.abs(top[:, :, 0].mean(axis=1))
     assert centroid_x.min() > 0.65e-3  # no top face inside the slot
+    bottom = tris[np.all(np.isclose(tris[:, :, 2], -3e-3), axis=1)]
+    assert len(bottom) == 0  # and no floor under it
 
 
 def test_stl_lists_every_triangle(tmp_path):

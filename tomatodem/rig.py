@@ -3,8 +3,8 @@ blade's kinematics. Both backends draw the same triangles (LIGGGHTS as STL meshe
 facets), so the two solvers cut the same stem with the same tools.
 
 Frame (the specimen's): stem axis along x centred on x = 0, resting on the plane z = 0.
-The anvil is two steel blocks with their top faces at z = 0 and a slot |x| < s/2 between
-them (s = blade thickness + clearance). The blade is a plate normal to x, centred on x = 0,
+The anvil is two steel blocks with their top faces at z = 0 and an open slot |x| < s/2
+between them (s = blade thickness + clearance). The blade is a plate normal to x, centred on x = 0,
 its edge down, descending through the slot (double shear at the two slot edges).
 """
 
@@ -17,7 +17,7 @@ import numpy as np
 
 # Margins (m): room around the stem so no particle meets an open edge of a surface.
 ANVIL_END_MARGIN_M = 1.0e-3
-SLOT_FLOOR_BELOW_STROKE_M = 2.0e-3
+SLOT_BELOW_STROKE_M = 2.0e-3
 BOX_MARGIN_M = 2.0e-3
 MAX_TRIANGLE_EDGE_M = 2.0e-3
 ARC_SEGMENTS = 8
@@ -93,15 +93,15 @@ def blade_triangles(profile: np.ndarray, width: float, tip_z: float) -> np.ndarr
 
 
 def anvil_triangles(slot: float, half_length: float, width: float, depth: float) -> np.ndarray:
-    """Two block tops at z = 0 (|x| from slot/2 to half_length), the slot walls down to
-    z = -depth and the slot floor."""
+    """Two block tops at z = 0 (|x| from slot/2 to half_length) and the slot walls down to
+    z = -depth. The slot has no floor: what the blade cuts out falls through instead of
+    jamming under the blade (the container of the deck catches it)."""
     s, w = slot / 2, width / 2
     faces = [
         ((s, -w, 0.0), (half_length, -w, 0.0), (s, w, 0.0)),
         ((-half_length, -w, 0.0), (-s, -w, 0.0), (-half_length, w, 0.0)),
         ((s, -w, -depth), (s, -w, 0.0), (s, w, -depth)),
         ((-s, -w, 0.0), (-s, -w, -depth), (-s, w, 0.0)),
-        ((-s, -w, -depth), (s, -w, -depth), (-s, w, -depth)),
     ]
     return np.concatenate([quad_triangles(*f) for f in faces])
 
@@ -131,7 +131,7 @@ def build_rig(case, specimen, dt_s: float) -> Rig:
     profile = blade_profile(blade.thickness_m, blade.edge_angle_deg, blade.edge_radius_m, height)
     slot = blade.thickness_m + test.slot_clearance_m
     half_length = specimen.length_m / 2 + ANVIL_END_MARGIN_M
-    depth = max(test.stroke_m - tip_z0, 0.0) + SLOT_FLOOR_BELOW_STROKE_M
+    depth = max(test.stroke_m - tip_z0, 0.0) + SLOT_BELOW_STROKE_M
     velocity = test.speed_m_s * fid.speedup
     n_steps = math.ceil(test.stroke_m / velocity / dt_s)
     output_every = max(1, round(fid.output_interval_s / fid.speedup / dt_s))

@@ -2,7 +2,7 @@
 
 Deck syntax:
   fix ID all tomatodem/bond file BONDFILE [criterion stress|force] [damping BETA]
-                                          [breaklog CSVFILE]
+                                          [separation F] [breaklog CSVFILE]
 
 Needs `atom_style sphere`, `atom_modify map array`, `communicate single vel yes`, one MPI
 process (bond state is a global list keyed by atom tags; domain decomposition is refused).
@@ -54,13 +54,13 @@ class FixBondTomatodem : public Fix {
   void read_bond_file(const char *path);
   void place_bonds();
   void apply(bool advance);
-  void log_break(const Bond &b, const double *at, double sigma, double tau, bool by_sigma,
-                 bool by_tau);
+  void log_break(const Bond &b, const double *at, double sigma, double tau, const char *which);
   int local_index(int tag);
 
   std::vector<Bond> bonds_;
   Criterion criterion_;
   double damping_;
+  double separation_;  // break when distance > separation_ (r_a + r_b); 0: never
   FILE *breaklog_;
   int nbroken_;
   int nbroken_type_[MAX_TYPES];

@@ -68,6 +68,21 @@ class Choice:
         return value
 
 
+@dataclass(frozen=True)
+class Flag:
+    """true or false."""
+
+    doc: str
+
+    def range_text(self) -> str:
+        return "true or false"
+
+    def check(self, field: str, value):
+        if not isinstance(value, bool):
+            raise CaseError(field, f"expected true or false, got {value!r}")
+        return value
+
+
 _TEXT = re.compile(r"[ -~]{0,200}")  # printable ASCII, one line
 
 
@@ -143,6 +158,8 @@ SCHEMA: dict[str, dict] = {
         "radius_m": Num(0.0, 0.01, "m", "bond radius R_b (the paper's x21)", lo_open=True),
         "criterion": Choice(("stress", "force"), "stress: EDEM force+moment criterion; force: force only (YADE)"),
         "damping_ratio": Num(0.0, 1.0, "", "viscous bond damping as a fraction of critical"),
+        "break_on_separation": Flag("also break a bond when its contact spheres part: centre distance > "
+                                    "contact_radius_factor x (r_a + r_b), as EDEM drops the contact"),
     },
     "blade": {
         "thickness_m": Num(1e-5, 0.05, "m", "blade thickness along the stem axis"),

@@ -15,7 +15,7 @@ import pandas as pd
 
 from ... import history as hist
 from ...errors import SolverError
-from ...rig import build_rig, write_stl
+from ...rig import BOX_MARGIN_M, build_rig, write_stl
 from ...timestep import time_step
 from ..base import History
 from ..render import num, render
@@ -52,6 +52,12 @@ def write_particles(path: Path, specimen, box_lo, box_hi, density: float) -> Non
     path.write_text("\n".join(lines) + "\n")
 
 
+def container_planes(rig) -> list[tuple[str, float, float]]:
+    """Walls halfway between the rig and the box faces: (axis, low, high)."""
+    inset = BOX_MARGIN_M / 2
+    return [(axis, lo + inset, hi - inset) for axis, lo, hi in zip("xyz", rig.box_lo, rig.box_hi)]
+
+
 class LiggghtsTemplate:
     solver = "liggghts"
 
@@ -86,6 +92,8 @@ class LiggghtsTemplate:
             skin=float(specimen.radii.min()),
             dt=step["dt_s"], blade_velocity=rig.blade_velocity_m_s,
             bonded=bonded, criterion=case.bonds.criterion, damping=case.bonds.damping_ratio,
+            separation=case.bonds.contact_radius_factor if case.bonds.break_on_separation else 0.0,
+            container=container_planes(rig),
             output_every=rig.output_every, thermo_every=max(rig.n_steps // 20, 1), n_steps=rig.n_steps,
         )
         (directory / "deck.lmp").write_text(deck)

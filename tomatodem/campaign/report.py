@@ -1,0 +1,106 @@
+"""The campaign report: Markdown beside the CSVs and PNGs of the campaign folder, with the
+paper's own numbers next to ours."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from .. import reference
+
+
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return "–" if not math.isfinite(v) else f"{v:.4g}"
+    return str(v)
+
+
+def md_table(df: pd.DataFrame, columns: list[str] | None = None) -> str:
+    columns = columns or list(df.columns)
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    for _, row in df.iterrows():
+        lines.append("| " + " | ".join(_fmt(row[c]) for c in columns) + " |")
+    return "\n".join(lines)
+
+
+def write_report(folder: Path, summary: dict) -> Path:
+    folder = Path(folder)
+    cfg = summary["config"]
+    screen, ascent, surface, val = summary["screen"], summary["ascent"], summary["surface"], summary["validation"]
+    paper_peaks = reference.table("peaks")
+    out = [
+        f"# Calibration of `{cfg['case']}` on {cfg['solver']} ({cfg['fidelity']} fidelity)",
+        "",
+        f"Target: the measured shear force {cfg['target_N']:g} N (paper, Results). {summary['runs']} run results "
+        f"used (store: `{summary['store']}`). Every table below is a CSV in this folder.",
+        "",
+        "## 1. Two-level screen",
+        "",
+        f"{screen['design']['runs']} runs, {len(screen['design']['factors'])} factors at ±{cfg['half_range']:.0%}, "
+        f"resolution {screen['design']['resolution']} (main effects aliased with two-factor interactions: "
+        "see `campaign.json` for every alias set). Response F_N: the largest force of each curve.",
+        "",
+        md_table(pd.read_csv(folder / "screen_anova.csv"),
+                 [c for c in ("term", "effect", "sum_sq", "F", "p", "significant") if c in pd.read_csv(folder / "screen_anova.csv")]),
+        "",
+        f"{screen['note']}. The paper found X3, X8 and X21 (Table 3).",
+        "",
+        "![half-normal plot](screen_half_normal.png)",
+        "",
+        "Aliases of the factors carried on: " + "; ".join(
+            f"{n} = {' = '.join(screen['aliases'].get(n, [])[:4]) or '(none of order 2)'}" for n in screen["carried"]),
+        "",
+        "## 2. Steepest ascent",
+        "",
+        md_table(pd.read_csv(folder / "ascent.csv")),
+        "",
+        f"{ascent['note']}. The paper's Table 4 went from 27.4 N to 38.5 N and used trials 1 and 3.",
+        "",
+        "## 3. Response surface",
+        "",
+        f"`{surface['equation']}` (coded factors). R² = {_fmt(surface['statistics']['r2'])}, "
+        f"adjusted {_fmt(surface['statistics']['adj_r2'])}, predicted {_fmt(surface['statistics']['pred_r2'])}; "
+        f"{surface['lack_of_fit']}.",
+        "",
+        md_table(pd.read_csv(folder / "surface_anova.csv")),
+        "",
+        "The paper's Eq. 11: F = 29.8 + 1.9 X3 + 0.0625 X8 + 0.2875 X21 − 0.125 X3X8 + 0.025 X3X21 + 0.4 X8X21 "
+        "+ 0.4 X3² − 0.125 X8² − 0.175 X21², R² = 0.986, pure error 0 (one seed).",
+        "",
+    ]
+    out += [f"![surface]({p.name})" for p in sorted(folder.glob("surface_*.png"))]
+    paper_opt = reference.optimum()
+    out += [
+        "",
+        "## 4. Optimum",
+        "",
+        "| factor | ours | paper |",
+        "|---|---|---|",
+    ]
+    for n, v in surface["optimum"].items():
+        out.append(f"| {n} | {v:.4g} | {_fmt(paper_opt.get(n, float('nan')))} |")
+    out += [
+        "",
+        f"Predicted by the fitted surface: {surface['predicted_N']:.4g} N. {surface['solution']['message']}.",
+        "",
+        "## 5. Validation against the measured peaks (Fig. 9)",
+        "",
+        f"Optimised model: {val['optimised_force_N']:.4g} N against {cfg['target_N']:g} N, "
+        f"an error of {val['optimised_error_pct']:.2f} %.",
+        "",
+        md_table(pd.read_csv(folder / "validation.csv")),
+        "",
+        "The paper's own values (Fig. 9):",
+        "",
+        md_table(paper_peaks, ["model", "peak", "force_N", "time_s"]),
+        "",
+        "![validation curves](validation_curves.png)",
+        "",
+    ]
+    path = folder / "report.md"
+    path.write_text("\n".join(out) + "\n")
+    return path

@@ -1,0 +1,278 @@
+"""The calibration campaign on a real solver: screen -> steepest ascent -> response surface
+-> optimum -> validation -> report (the paper's workflow, DESIGN.md §4).
+
+Every step's design and results land in the campaign folder as CSV. Runs go through the run
+store, so a campaign that is killed and started again, or run a second time, recomputes the
+same designs (they are deterministic), finds their runs in the store and only runs what is
+missing.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import reference
+from ..case import load_case
+from ..case.factors import FACTORS, factor
+from ..doe.anova import analyse_screen
+from ..doe.ascent import ascent_path
+from ..doe.levels import bounded_to_natural, natural_column_name
+from ..doe.plots import half_normal_plot
+from ..errors import CaseError
+from ..rsm.fit import fit_second_order
+from ..rsm.solve import solve_target
+from ..runner.core import run_all
+from ..shear import PackingCache, shear_features, shear_request
+from . import steps
+from .steps import RESPONSE, code_name
+
+
+@dataclass
+class CampaignConfig:
+    case: str = "paper-enhanced"
+    traditional_case: str = "paper-traditional"
+    solver: str = "liggghts"
+    fidelity: str = "quick"
+    target_N: float = field(default_factory=lambda: float(reference.value("test.measured_shear_force")))
+    factors: list[str] = field(default_factory=lambda: list(FACTORS))
+    screen_runs: int = 32
+    half_range: float = 0.2
+    threshold: float = 0.01
+    max_factors: int = 3          # at most this many significant factors go on (the paper: three)
+    ascent_points: int = 6
+    centre_points: int = 3        # response-surface centre points, each packed with its own seed
+    overrides: dict = field(default_factory=dict)   # dotted case fields set on every case (tests, studies)
+    jobs: int | None = None
+    backend: str = "local"
+    scheduler: str | None = None
+    allow_failed: bool = False
+
+
+class Campaign:
+    def __init__(self, config: CampaignConfig, store: Path, folder: Path, progress: bool = True):
+        self.config = config
+        self.store = Path(store)
+        self.folder = Path(folder)
+        self.progress = progress
+        self.cache = PackingCache(self.store)
+        unknown = [c for c in config.factors if c.lower() not in FACTORS]
+        if unknown:
+            raise CaseError("factors", f"expected codes x1..x21, got {', '.join(unknown)}")
+        self.codes = [c.lower() for c in config.factors]
+        overrides = {"fidelity.preset": config.fidelity, **config.overrides}
+        self.centre = load_case(config.case).with_values(overrides)
+        self.traditional = load_case(config.traditional_case).with_values(overrides)
+        self.runs_done = 0
+
+    # -- side effects -------------------------------------------------------------------
+
+    def say(self, text: str) -> None:
+        if self.progress:
+            print(text, file=sys.stderr, flush=True)
+
+    def write_csv(self, df: pd.DataFrame, name: str) -> Path:
+        path = self.folder / name
+        df.to_csv(path, index=False, float_format="%.10g")
+        return path
+
+    def evaluate(self, cases, labels) -> list[dict | None]:
+        """Features of each case's shear test (None for a failed run the user allowed to drop)."""
+        cfg = self.config
+        requests = [shear_request(c, cfg.solver, self.cache.specimen(c), label=lab) for c, lab in zip(cases, labels)]
+        results = run_all(self.store, requests, jobs=cfg.jobs, backend=cfg.backend, scheduler=cfg.scheduler,
+                          features=shear_features, progress=self.progress, allow_failed=cfg.allow_failed)
+        self.runs_done += len(results)
+        return [r.features if r.ok else None for r in results]
+
+    def _responses(self, df: pd.DataFrame, feats: list[dict | None]) -> pd.DataFrame:
+        df = df.copy()
+        df[RESPONSE] = [f["max_force_N"] if f else np.nan for f in feats]
+        df["first_peak_force_N"] = [f["first_peak_force_N"] if f else np.nan for f in feats]
+        dropped = int(df[RESPONSE].isna().sum())
+        if dropped:
+            self.say(f"  {dropped} failed run(s) dropped from the fit (--allow-failed)")
+        return df
+
+    # -- the workflow -------------------------------------------------------------------
+
+    def run(self) -> dict:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        cfg = self.config
+        summary = {"config": asdict(cfg), "store": str(self.store), "folder": str(self.folder)}
+        summary["screen"] = self.screen()
+        summary["ascent"] = self.ascent(summary["screen"]["carried"])
+        summary["surface"] = self.surface(summary["ascent"])
+        summary["validation"] = self.validate(summary["surface"])
+        summary["runs"] = self.runs_done
+        (self.folder / "campaign.json").write_text(json.dumps(_plain(summary), indent=1) + "\n")
+        from .report import write_report
+
+        summary["report"] = str(write_report(self.folder, summary))
+        return summary
+
+    def screen(self) -> dict:
+        cfg = self.config
+        self.say(f"[1/5] screen: {len(self.codes)} factors in {cfg.screen_runs} runs at +-{cfg.half_range:.0%}")
+        design, df = steps.screen_design(self.centre, self.codes, cfg.screen_runs, cfg.half_range)
+        cases = [self.centre.with_values(steps.natural_values(row, self.codes)) for _, row in df.iterrows()]
+        df = self._responses(df, self.evaluate(cases, [{"step": "screen", "run": int(r)} for r in df["std_order"]]))
+        self.write_csv(df, "screen.csv")
+        fit_df = df.dropna(subset=[RESPONSE])
+        names = [code_name(c) for c in self.codes]
+        analysis = analyse_screen(fit_df, RESPONSE, names, threshold=cfg.threshold)
+        self.write_csv(analysis.table, "screen_anova.csv")
+        half_normal_plot(names, analysis.table["effect"].to_numpy(), analysis.table["significant"].to_numpy(),
+                         self.folder / "screen_half_normal.png", title="Screen: half-normal plot of effects")
+        ranked = analysis.table.sort_values("p" if "p" in analysis.table else "effect")
+        significant = analysis.significant
+        if significant:
+            carried = [n for n in ranked["term"] if n in significant][: cfg.max_factors]
+            note = f"significant at p < {cfg.threshold:g}: {', '.join(significant)}"
+        else:
+            carried = ranked["term"].tolist()[: cfg.max_factors]
+            note = (f"no factor significant at p < {cfg.threshold:g}; the {len(carried)} smallest p-values "
+                    f"go on: {', '.join(carried)}")
+        self.say(f"  {note}")
+        return {"design": design.describe(), "aliases": design.main_effect_aliases(), "analysis": analysis.to_dict(),
+                "significant": significant, "carried": carried, "note": note,
+                "centre_effects": dict(zip(analysis.table["term"], analysis.table["coefficient"]))}
+
+    def ascent(self, carried: list[str]) -> dict:
+        cfg = self.config
+        screen = pd.read_csv(self.folder / "screen_anova.csv")
+        coefficients = dict(zip(screen["term"], screen["coefficient"]))
+        coef = {n: float(coefficients[n]) for n in carried}
+        centres = {n: self.centre.get(factor(n.lower()).field) for n in carried}
+        # The direction that moves the response towards the target from the screen's mean.
+        screen_mean = float(pd.read_csv(self.folder / "screen.csv")[RESPONSE].mean())
+        descent = screen_mean > cfg.target_N
+        self.say(f"[2/5] steepest {'descent' if descent else 'ascent'} on {', '.join(carried)}: "
+                 f"{cfg.ascent_points} points (screen mean {screen_mean:.3g} N, target {cfg.target_N:g} N)")
+        df = ascent_path(coef, centres, points=cfg.ascent_points, half_range=cfg.half_range, key_step=1.0,
+                         descent=descent)
+        codes = [n.lower() for n in carried]
+        cases = [self.centre.with_values(steps.natural_values(row, codes)) for _, row in df.iterrows()]
+        df = self._responses(df, self.evaluate(cases, [{"step": "ascent", "point": int(p)} for p in df["point"]]))
+        self.write_csv(df, "ascent.csv")
+        b = steps.bracket(df[RESPONSE].tolist(), cfg.target_N)
+        lo_row, hi_row = df.iloc[b["low"]], df.iloc[b["high"]]
+        bounds = {}
+        for n in carried:
+            col = natural_column_name(n)
+            a, c = float(lo_row[col]), float(hi_row[col])
+            bounds[n] = (min(a, c), max(a, c))
+        note = (f"closest to {cfg.target_N:g} N: point {b['closest'] + 1} ({df[RESPONSE].iloc[b['closest']]:.3g} N); "
+                f"region from points {b['low'] + 1} and {b['high'] + 1}")
+        if not b["reached"]:
+            note += "; the path did not cross the target, so the region is at the end of the path"
+        self.say(f"  {note}")
+        return {"factors": carried, "mode": df.attrs.get("mode"), "descent": descent, "bracket": b,
+                "bounds": bounds, "note": note}
+
+    def surface(self, ascent: dict) -> dict:
+        cfg = self.config
+        factors = ascent["factors"]
+        low = [ascent["bounds"][n][0] for n in factors]
+        high = [ascent["bounds"][n][1] for n in factors]
+        df = steps.response_surface_design(factors, low, high, cfg.centre_points, seed=self.centre.meta.seed)
+        kind = "Box-Behnken" if len(factors) >= 3 else f"3^{len(factors)} factorial"
+        self.say(f"[3/5] {kind} on {', '.join(factors)}: {len(df)} runs, {cfg.centre_points} centre points "
+                 "with their own packing seeds")
+        replicate = steps.centre_replicate_index(df, factors)
+        df["packing_seed"] = [self.centre.meta.seed + max(k, 0) for k in replicate]
+        codes = [n.lower() for n in factors]
+        cases = [self.centre.with_values({**steps.natural_values(row, codes), "meta.seed": int(row["packing_seed"])})
+                 for _, row in df.iterrows()]
+        df = self._responses(df, self.evaluate(cases, [{"step": "surface", "run": int(r)} for r in df["std_order"]]))
+        self.write_csv(df, "surface.csv")
+        fit_df = df.dropna(subset=[RESPONSE])
+        model = fit_second_order(fit_df, RESPONSE, factors)
+        anova = model.anova()
+        self.write_csv(anova, "surface_anova.csv")
+        solution = solve_target(model, cfg.target_N)
+        bounds = list(zip(low, high))
+        point = solution["nearest_centre"] if solution["reachable"] else np.asarray(solution["closest_point"])
+        natural = bounded_to_natural(np.atleast_2d(point), bounds)[0]
+        optimum = {n: float(v) for n, v in zip(factors, natural)}
+        self._surface_plots(model, factors, bounds)
+        self.say(f"[4/5] optimum for {cfg.target_N:g} N: " + ", ".join(f"{n} = {v:.4g}" for n, v in optimum.items())
+                 + ("" if solution["reachable"] else " (target not reachable: closest point)"))
+        return {"factors": factors, "bounds": dict(zip(factors, bounds)), "equation": model.equation(),
+                "coefficients": model.coefficients, "statistics": model.statistics(),
+                "lack_of_fit": model.lack_of_fit_note(), "solution": {k: v for k, v in solution.items() if k != "samples"},
+                "optimum_coded": [float(x) for x in point], "optimum": optimum,
+                "predicted_N": float(model.predict(point)[0])}
+
+    def _surface_plots(self, model, factors, bounds) -> None:
+        from ..doe.plots import surface_plot
+
+        def predict(levels):
+            shape = levels[factors[0]].shape
+            return model.predict(np.column_stack([levels[f].ravel() for f in factors])).reshape(shape)
+
+        for i, j in ((0, 1), (0, 2), (1, 2)):
+            if j >= len(factors):
+                continue
+            fixed = {n: 0.0 for k, n in enumerate(factors) if k not in (i, j)}
+            surface_plot(predict, (factors[i], factors[j]), fixed,
+                         self.folder / f"surface_{factors[i]}_{factors[j]}.png",
+                         title=f"{RESPONSE} over {factors[i]}, {factors[j]} (coded; others at 0)",
+                         label=f"{RESPONSE} (N)")
+
+    def validate(self, surface: dict) -> dict:
+        cfg = self.config
+        self.say("[5/5] validation: optimum, centre (pre-optimised) and traditional models")
+        optimised = self.centre.with_values({factor(n.lower()).field: v for n, v in surface["optimum"].items()})
+        models = {"optimised": optimised, "pre_optimised": self.centre, "traditional": self.traditional}
+        feats = self.evaluate(list(models.values()), [{"step": "validation", "model": m} for m in models])
+        by_model = dict(zip(models, feats))
+        peaks = reference.table("peaks")
+        physical = peaks[peaks["model"] == "physical"].set_index("peak")
+        measured = {"first_force_N": float(physical.loc["first", "force_N"]),
+                    "first_time_s": float(physical.loc["first", "time_s"]),
+                    "second_force_N": float(physical.loc["second", "force_N"]),
+                    "second_time_s": float(physical.loc["second", "time_s"])}
+        table = steps.validation_table({m: f or {} for m, f in by_model.items()}, measured)
+        self.write_csv(table, "validation.csv")
+        self._validation_curves(models)
+        best = by_model["optimised"]["max_force_N"] if by_model["optimised"] else float("nan")
+        error = 100 * steps.relative_error(best, cfg.target_N)
+        self.say(f"  optimised model: {best:.4g} N against {cfg.target_N:g} N ({error:.2f} %)")
+        return {"measured": measured, "features": by_model, "optimised_force_N": best,
+                "optimised_error_pct": error, "table": table.to_dict(orient="records")}
+
+    def _validation_curves(self, models) -> None:
+        from ..curves import plot_force_curves
+        from ..solvers import backend
+
+        template, _ = backend(self.config.solver)
+        curves = {}
+        for name, case in models.items():
+            request = shear_request(case, self.config.solver, self.cache.specimen(case))
+            folder = self.store / "runs" / request.run_id[:2] / request.run_id
+            if folder.exists():
+                curves[name] = template.read(folder).table
+        peaks = reference.table("peaks")
+        phys = peaks[peaks["model"] == "physical"]
+        plot_force_curves(curves, self.folder / "validation_curves.png", title="Validation: force against time",
+                          peaks={"measured peaks (Fig. 9)": list(zip(phys["time_s"], phys["force_N"]))})
+
+
+def _plain(obj):
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj

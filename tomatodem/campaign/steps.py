@@ -1,0 +1,103 @@
+"""The pure parts of the calibration workflow: designs in natural units, the bracket an
+ascent path puts around the target, response-surface designs for any number of factors,
+and the validation errors. No runs, no files."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pandas as pd
+
+from ..case.factors import factor, to_natural
+from ..doe.bbd import box_behnken
+from ..doe.levels import bounded_to_natural, natural_column_name
+from ..doe.screen import FractionalFactorial
+from ..errors import CaseError
+
+RESPONSE = "F_N"  # the paper's "shear force": the largest force of the curve
+
+
+def code_name(code: str) -> str:
+    """x3 -> X3, the design-column name of a factor."""
+    return factor(code).code.upper()
+
+
+def screen_design(case, codes: list[str], n_runs: int, half_range: float) -> tuple[FractionalFactorial, pd.DataFrame]:
+    """The two-level screen around the case's own values, coded and natural columns."""
+    design = FractionalFactorial.standard(len(codes), n_runs, names=[code_name(c) for c in codes])
+    df = design.frame()
+    for c in codes:
+        centre = case.get(factor(c).field)
+        df[natural_column_name(code_name(c))] = [to_natural(centre, x, half_range) for x in df[code_name(c)]]
+    return design, df
+
+
+def natural_values(row: pd.Series, codes: list[str]) -> dict[str, float]:
+    """{case field: natural value} for the factors of a design row."""
+    return {factor(c).field: float(row[natural_column_name(code_name(c))]) for c in codes}
+
+
+def bracket(responses: list[float], target: float) -> dict:
+    """The ascent points that bound the response-surface region.
+
+    As in the paper: the point closest to the target, and its neighbours on either side
+    (the paper's trials 1 and 3 around trial 2). At an end of the path the region is the
+    closest point and its one neighbour; ``reached`` says whether the path crossed the target.
+    """
+    r = np.asarray(responses, float)
+    if r.size < 2 or not np.all(np.isfinite(r)):
+        raise CaseError("ascent", "need at least two finite responses on the path")
+    closest = int(np.argmin(np.abs(r - target)))
+    low, high = max(closest - 1, 0), min(closest + 1, r.size - 1)
+    reached = bool(np.any(r <= target) and np.any(r >= target))
+    return {"closest": closest, "low": low, "high": high, "reached": reached}
+
+
+def response_surface_design(factors: list[str], low: list[float], high: list[float], centre_points: int,
+                            seed: int) -> pd.DataFrame:
+    """Box-Behnken for three or more factors; for one or two (where no Box-Behnken exists) the
+    3^k full factorial, which is the face-centred design with the same three levels."""
+    if len(factors) >= 3:
+        return box_behnken(factors, low, high, centre_points=centre_points, seed=seed)
+    grid = np.array(list(itertools.product((-1, 0, 1), repeat=len(factors))), float)
+    extra = np.zeros((max(centre_points - 1, 0), len(factors)))
+    coded = np.vstack([grid, extra])
+    order = np.random.default_rng(seed).permutation(len(coded))
+    df = pd.DataFrame({"run_order": np.arange(1, len(coded) + 1), "std_order": order + 1})
+    coded = coded[order]
+    bounds = list(zip(low, high))
+    natural = bounded_to_natural(coded, bounds)
+    for j, f in enumerate(factors):
+        df[f] = coded[:, j].astype(int)
+    for j, f in enumerate(factors):
+        df[natural_column_name(f)] = natural[:, j]
+    return df
+
+
+def centre_replicate_index(df: pd.DataFrame, factors: list[str]) -> np.ndarray:
+    """0, 1, 2, ... for the successive centre points of a design, -1 elsewhere: replicate k
+    is packed with seed + k, so pure error measures the packing's randomness."""
+    centre = (df[factors].to_numpy(float) == 0).all(axis=1)
+    out = np.full(len(df), -1)
+    out[centre] = np.arange(centre.sum())
+    return out
+
+
+def relative_error(simulated: float, measured: float) -> float:
+    return abs(simulated - measured) / abs(measured)
+
+
+def validation_table(features_by_model: dict[str, dict], measured: dict[str, float]) -> pd.DataFrame:
+    """Per model: first and maximum (second) peak force and time against the measurement,
+    with each relative error (%)."""
+    rows = []
+    pairs = (("first_peak_force_N", "first_force_N"), ("first_peak_time_s", "first_time_s"),
+             ("max_force_N", "second_force_N"), ("max_force_time_s", "second_time_s"))
+    for model, feats in features_by_model.items():
+        row = {"model": model}
+        for feat, key in pairs:
+            row[key] = feats.get(feat, float("nan"))
+            row[f"{key}_error_pct"] = 100 * relative_error(row[key], measured[key])
+        rows.append(row)
+    return pd.DataFrame(rows)

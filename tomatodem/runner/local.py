@@ -24,6 +24,12 @@ from .request import OUTPUT_NAME
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                 "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "GOTO_NUM_THREADS")
 
+# An MPI singleton (LIGGGHTS run without mpirun) would otherwise fork an `orted` daemon into a
+# session of its own: out of reach of the timeout's process-group kill, it lingers in the run
+# folder after a killed run, and it costs ~0.2 s of start-up per run. Isolated, there is one
+# process per run and nothing else.
+_SOLO_MPI = {"OMPI_MCA_ess_singleton_isolated": "1"}
+
 _LOG_LINES = 25
 _LOG_CHARS = 6000
 _POLL_S = 0.05
@@ -51,6 +57,7 @@ def _child_setup(parent_pid: int):
 def solver_env(profile, threads: int) -> dict[str, str]:
     env = dict(os.environ)
     env.update({k: str(threads) for k in _THREAD_VARS})
+    env.update(_SOLO_MPI)
     env.update(profile.env(threads))
     return env
 

@@ -17,47 +17,9 @@ import os
 import re
 import tempfile
 from pathlib import Path
-from types import SimpleNamespace
 
-import numpy as np
-
-from tomatodem.solvers.liggghts.bondfile import write_bond_file
-from tomatodem.solvers.liggghts.profile import DECK, LOG, PROFILE, build
-from tomatodem.solvers.liggghts.template import write_particles
-from tomatodem.solvers.render import render
-
-RADIUS_M = 3.75e-4
-DENSITY = 960.5
-DT_S = 1e-6
-
-
-def lattice(n: int):
-    spacing = 2 * RADIUS_M * (1 - 1e-3)
-    idx = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
-    positions = idx * spacing
-    ids = np.arange(n**3).reshape(n, n, n) + 1
-    pairs = np.concatenate([
-        np.stack([ids[:-1, :, :].ravel(), ids[1:, :, :].ravel()], axis=1),
-        np.stack([ids[:, :-1, :].ravel(), ids[:, 1:, :].ravel()], axis=1),
-        np.stack([ids[:, :, :-1].ravel(), ids[:, :, 1:].ravel()], axis=1),
-    ])
-    return positions, pairs
-
-
-def write_case(directory: Path, n: int, steps: int, bonded: bool) -> int:
-    positions, pairs = lattice(n)
-    lo, hi = positions.min() - 10 * RADIUS_M, positions.max() + 10 * RADIUS_M
-    specimen = SimpleNamespace(radii=np.full(len(positions), RADIUS_M), positions=positions,
-                               layer=np.zeros(len(positions), dtype=np.int64), layer_names=["xylem"])
-    write_particles(directory / "particles.data", specimen, [lo] * 3, [hi] * 3, DENSITY)
-    m = len(pairs)
-    write_bond_file(directory / "bonds.txt", pairs[:, 0], pairs[:, 1], np.full(m, 3), np.full(m, 2e8),
-                    np.full(m, 1.3e8), np.full(m, 4e7), np.full(m, 3.2e7), np.full(m, 3.25e-4))
-    deck = render("liggghts/bench_bond_lattice.lmp.j2", skin=0.5 * RADIUS_M, bonded=bonded,
-                  ramp_velocity=1e-2, box_lo=float(positions.min()), box_hi=float(positions.max()),
-                  dt=DT_S, steps=steps)
-    (directory / DECK).write_text(deck)
-    return m
+from tomatodem.solvers.liggghts.lattice import write_lattice_deck
+from tomatodem.solvers.liggghts.profile import LOG, PROFILE, build
 
 
 def loop_time(directory: Path) -> float:
@@ -85,7 +47,8 @@ def main() -> None:
         for key in ("plain", "bonded"):
             dirs[key] = Path(tmp) / key
             dirs[key].mkdir()
-            result["bonds"] = write_case(dirs[key], args.n, args.steps, key == "bonded")
+            result["bonds"] = write_lattice_deck(dirs[key], args.n, args.steps, bonded=key == "bonded",
+                                                 gap_fraction=-1e-3)
         times = {key: [] for key in dirs}
         for _ in range(args.repeat):
             for key, d in dirs.items():

@@ -15,6 +15,7 @@ from tomatodem.solvers import twobody_scenarios as tb
 from tomatodem.solvers.base import file_sha256
 from tomatodem.solvers.liggghts import profile
 from tomatodem.solvers.liggghts.bondfile import write_bond_file
+from tomatodem.solvers.liggghts.lattice import write_lattice_deck
 from tomatodem.solvers.liggghts.twobody import read_thermo, run_two_particle, write_deck
 from tomatodem.solvers.render import num
 
@@ -51,6 +52,15 @@ def test_identity_names_binary_and_library(executable):
     assert ident["library_sha256"] == file_sha256(profile.LIBRARY.resolve())
 
 
+def test_more_than_one_process_is_refused(executable, tmp_path):
+    write_deck(tb.axial(steps=10), tmp_path)
+    proc = subprocess.run(["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", "2", str(executable),
+                           "-in", profile.DECK, "-log", profile.LOG, "-screen", "none"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert proc.returncode != 0
+    assert "runs on one MPI process only" in (tmp_path / profile.LOG).read_text()
+
+
 def test_same_scenario_gives_byte_identical_output(executable, tmp_path):
     for run in ("a", "b"):
         run_two_particle(tb.shear(), tmp_path / run)
@@ -77,6 +87,26 @@ def test_break_is_logged_and_counted_by_type(executable, tmp_path):
     thermo = read_thermo(tmp_path / profile.LOG)
     assert thermo[-1, 3] == 1  # f_ID[2]: broken bonds
     assert thermo[-1, 5] == 1  # f_ID[3 + type]: broken bonds of the bond's type
+
+
+def test_bond_state_survives_atom_sorting(executable, tmp_path):
+    """Load a bonded lattice (spheres apart: bonds only), then run on with or without
+    re-sorting the atoms first. Bonds are kept by atom ID, so sorting changes nothing."""
+    dumps = {}
+    for resort in (False, True):
+        d = tmp_path / f"resort-{resort}"
+        d.mkdir()
+        write_lattice_deck(d, 4, 300, bonded=True, gap_fraction=0.05, sort_every=0, dump_every=100,
+                           second_run_steps=300, sort_before_second_run=resort)
+        profile.PROFILE.run(d, timeout_s=60)
+        dumps[resort] = (d / "particles.dump").read_text()
+    assert dumps[True] == dumps[False]
+    # (Checked by hand: without `dump_modify sort id` the second run lists atoms 1 17 33 ...
+    # where the first listed 1 2 3 ..., so the sort does permute the local order.)
+    # The lattice really is loaded, so a bond mixed up by the sort would show: the spheres
+    # spin, and only the bonds can spin them (no contacts across the gaps).
+    last = np.array([ln.split() for ln in dumps[True].split("ITEM: TIMESTEP")[-1].splitlines()[9:]], dtype=float)
+    assert np.abs(last[:, 7:10]).max() > 0
 
 
 GOOD = "# tomatodem bonds v1\n1\n1 2 3 2e8 1.3e8 4e7 3.2e7 3.25e-4\n"

@@ -203,3 +203,28 @@ def test_a_store_from_before_the_cpu_column_is_migrated(tmp_path):
     db.close()
     [res] = run_all(tmp_path / "old", [settle_request()], jobs=1, progress=False)
     assert RunStore(tmp_path / "old").get(res.run_id)["cpu_s"] > 0
+
+
+def test_progress_rewrites_one_line_on_a_terminal_and_estimates_from_the_run_rate():
+    import io
+
+    from tomatodem.runner.progress import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Terminal()
+    bar = Progress(10, stream=term)
+    # 2 runs executed in 10 s: the 8 left (2 running + 6 waiting) need 40 s more.
+    assert bar.line(2, 0, 2, 0, 2, now=bar._t0 + 10) == \
+        "runs: 2/10 done, 0 failed, 2 running, 6 remaining, ETA 0:40"
+    assert "(3 from store)" in bar.line(3, 1, 0, 3, 0) and bar.line(3, 1, 0, 3, 0).endswith("ETA ?")
+    bar.update(1, 0, 2, 3, 1)
+    bar.update(9, 1, 0, 0, 10)
+    bar.close()
+    first, last = term.getvalue().split("\r")[1:]
+    assert "(3 from store)" in first and "\n" not in first
+    # The shorter last line is padded over the longer first one, then ended once.
+    assert last.rstrip() == "runs: 9/10 done, 1 failed, 0 running, 0 remaining, ETA 0:00"
+    assert last.endswith(" \n") and len(last) == len(first) + 1

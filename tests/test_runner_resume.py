@@ -120,3 +120,22 @@ def test_two_campaigns_sharing_a_store_run_each_deck_once(tmp_path):
     assert launches(tmp_path / "launches") == 4
     assert all(x["from_store"] != y["from_store"] for x, y in zip(ra, rb))
     assert len(index(tmp_path)) == 4
+
+
+def test_interrupted_campaign_stops_its_solvers_and_gives_runs_back(tmp_path):
+    proc = start(tmp_path, n=4)
+    t_end = time.monotonic() + 60
+    while not any(s == "running" for _, s, _ in index(tmp_path)):
+        assert proc.poll() is None and time.monotonic() < t_end
+        time.sleep(0.02)
+    time.sleep(0.3)  # let the solvers start
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode != 0 and "KeyboardInterrupt" in err
+    rows = index(tmp_path)
+    assert rows and not any(s == "running" for _, s, _ in rows)
+    assert any(s == "pending" for _, s, _ in rows)
+    assert processes_under(tmp_path / "store") == []
+    assert list((tmp_path / "store" / "tmp").iterdir()) == []
+    out, err = start(tmp_path, n=4).communicate(timeout=120)
+    assert all(r["status"] == "done" for r in json.loads(out)), err

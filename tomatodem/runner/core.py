@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -214,10 +215,14 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
             if inflight or waiting:
                 time.sleep(0.05)
     except BaseException:
+        # Interrupted (Ctrl-C, an error): stop our solvers and give their runs back as pending.
         if executor is not None:
             executor.cancel_all()
-        for rid in inflight:
+            executor.close()
+            executor = None
+        for rid, (_, workdir) in inflight.items():
             store.release(rid)
+            shutil.rmtree(workdir, ignore_errors=True)
         raise
     finally:
         if executor is not None:

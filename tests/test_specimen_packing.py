@@ -35,7 +35,9 @@ def test_random_centres_fill_the_annulus_uniformly_by_volume():
 def test_hold_inside_moves_outside_points_to_the_nearest_wall_and_stops_their_outward_motion():
     p = np.array([[7.0, 3.0, 0.0], [0.0, 0.0, 0.5], [0.0, 1.5, 0.0], [-9.0, 0.0, 0.0]])
     v = np.array([[1.0, 2.0, 1.0], [0.0, 0.0, -1.0], [1.0, 1.0, 1.0], [-1.0, 0.0, 0.0]])
-    hold_inside(p, v, 1.0, 2.0, 5.0)
+    q, w = np.ascontiguousarray(p.T), np.ascontiguousarray(v.T)
+    hold_inside(q, w, 1.0, 2.0, 5.0)
+    p, v = q.T, w.T
     np.testing.assert_allclose(p, [[5.0, 2.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.5, 0.0], [-5.0, 1.0, 0.0]])
     # radial velocity removed, tangential kept; the point inside is untouched
     np.testing.assert_allclose(v, [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [0.0, 0.0, 0.0]])
@@ -50,7 +52,8 @@ def test_contact_forces_are_minus_the_numerical_gradient_of_the_overlap_energy()
     rng = np.random.default_rng(0)
     p = rng.uniform(0, 3, (12, 3))
     pairs = np.array([(i, j) for i in range(12) for j in range(i + 1, 12)])
-    forces, energy, worst = contact_forces(p, pairs)
+    forces, energy, worst = contact_forces(np.ascontiguousarray(p.T), pairs)
+    forces = forces.T
     h = 1e-6
     numeric = np.zeros_like(p)
     for k in range(12):

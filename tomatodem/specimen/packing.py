@@ -81,38 +81,49 @@ def random_centres(rng: np.random.Generator, rho_min: float, rho_max: float, hal
     return np.column_stack([x, rho * np.cos(theta), rho * np.sin(theta)])
 
 
-def hold_inside(p: np.ndarray, v: np.ndarray, rho_min: float, rho_max: float, half_length: float) -> None:
-    """Put centres back inside their region (in place) and stop their motion through the wall."""
-    ends = np.abs(p[:, 0]) > half_length
-    p[ends, 0] = np.clip(p[ends, 0], -half_length, half_length)
-    v[ends, 0] = 0.0
-    rho = np.hypot(p[:, 1], p[:, 2])
-    out = (rho > rho_max) | (rho < rho_min)
-    if not out.any():
-        return
-    r = rho[out]
+def hold_inside(q: np.ndarray, v: np.ndarray, rho_min: float, rho_max: float, half_length: float) -> None:
+    """Put centres back inside their region and stop their motion through the wall (in place).
+
+    q, v: (3, n) coordinates and velocities, one row per axis (x, y, z).
+    """
+    ends = np.abs(q[0]) > half_length
+    np.clip(q[0], -half_length, half_length, out=q[0])
+    v[0, ends] = 0.0
+    # Whole-array arithmetic rather than gathers of the outside points: in a thin layer many
+    # centres sit on a wall, and masked gathers cost more than doing every point.
+    rho = np.hypot(q[1], q[2])
+    held = np.clip(rho, rho_min, rho_max)
+    out = held != rho
+    safe = np.where(rho > 0, rho, 1.0)
     # A centre exactly on the axis has no radial direction; any direction is as good as another.
-    u = np.where(r[:, None] > 0, p[out, 1:] / np.where(r > 0, r, 1.0)[:, None], np.array([1.0, 0.0]))
-    p[out, 1:] = u * np.clip(r, rho_min, rho_max)[:, None]
-    v[out, 1:] -= (v[out, 1:] * u).sum(axis=1)[:, None] * u
+    uy = np.where(rho > 0, q[1] / safe, 1.0)
+    uz = q[2] / safe
+    q[1] = np.where(out, uy * held, q[1])
+    q[2] = np.where(out, uz * held, q[2])
+    v_radial = np.where(out, v[1] * uy + v[2] * uz, 0.0)
+    v[1] -= v_radial * uy
+    v[2] -= v_radial * uz
 
 
-def contact_forces(p: np.ndarray, pairs: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """Forces -dE/dp of E = sum(max(0, 2 - d)^2)/2 over candidate pairs, E, and the largest overlap."""
+def contact_forces(q: np.ndarray, pairs: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Forces -dE/dq of E = sum(max(0, 2 - d)^2)/2 over candidate pairs, E, and the largest overlap.
+
+    q: (3, n) coordinates in radius units; the forces have the same layout. One row per axis
+    makes every gather and bincount run over contiguous memory (twice as fast as (n, 3)).
+    """
+    n = q.shape[1]
+    if len(pairs) == 0:
+        return np.zeros_like(q), 0.0, 0.0
     i, j = pairs[:, 0], pairs[:, 1]
-    dv = p[j] - p[i]
-    d = np.sqrt((dv * dv).sum(axis=1))
-    overlap = 2.0 - d
-    touching = overlap > 0
-    forces = np.zeros_like(p)
-    if not touching.any():
-        return forces, 0.0, 0.0
-    i, j, o = i[touching], j[touching], overlap[touching]
-    f = (o / d[touching])[:, None] * dv[touching]
-    n = len(p)
-    for k in range(3):
-        forces[:, k] = np.bincount(j, f[:, k], n) - np.bincount(i, f[:, k], n)
-    return forces, 0.5 * float((o * o).sum()), float(o.max())
+    dx, dy, dz = (q[k, j] - q[k, i] for k in range(3))
+    d = np.sqrt(dx * dx + dy * dy + dz * dz)
+    overlap = np.maximum(2.0 - d, 0.0)
+    c = overlap / d
+    forces = np.empty_like(q)
+    for k, dk in enumerate((dx, dy, dz)):
+        fk = c * dk
+        forces[k] = np.bincount(j, fk, n) - np.bincount(i, fk, n)
+    return forces, 0.5 * float((overlap * overlap).sum()), float(overlap.max())
 
 
 def overlaps(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -147,24 +158,24 @@ def relax(p: np.ndarray, rho_min: float, rho_max: float, half_length: float,
     Gives up early (not converged) once the energy has stopped falling, which is what a
     jammed layer does: its energy settles at a positive minimum.
     """
-    p = p.copy()
-    v = np.zeros_like(p)
+    q = np.ascontiguousarray(p.T)
+    v = np.zeros_like(q)
     dt, alpha, n_positive = _DT_START, 0.1, 0
     reference = None
     history = []
     for step in range(max_steps):
         # Rebuild the candidate list only when some centre has moved half a skin: until then
         # every pair that can touch is already in it.
-        if reference is None or np.max(((p - reference) ** 2).sum(axis=1)) > (_SKIN / 2) ** 2:
-            pairs = cKDTree(p).query_pairs(2.0 + _SKIN, output_type="ndarray")
-            reference = p.copy()
-        forces, energy, worst = contact_forces(p, pairs)
+        if reference is None or np.max(((q - reference) ** 2).sum(axis=0)) > (_SKIN / 2) ** 2:
+            pairs = cKDTree(q.T).query_pairs(2.0 + _SKIN, output_type="ndarray")
+            reference = q.copy()
+        forces, energy, worst = contact_forces(q, pairs)
         if worst <= tolerance:
-            return p, True
+            return np.ascontiguousarray(q.T), True
         if step % _STALL_STEPS == 0:
             history.append(energy)
             if len(history) > 2 and energy > _STALL_RATIO * history[-3]:
-                return p, False
+                return np.ascontiguousarray(q.T), False
         power = (forces * v).sum()
         if power > 0:
             f_norm = math.sqrt((forces * forces).sum())
@@ -177,9 +188,9 @@ def relax(p: np.ndarray, rho_min: float, rho_max: float, half_length: float,
             v[:] = 0.0
             dt, alpha, n_positive = dt * 0.5, 0.1, 0
         v += forces * dt
-        p += v * dt
-        hold_inside(p, v, rho_min, rho_max, half_length)
-    return p, False
+        q += v * dt
+        hold_inside(q, v, rho_min, rho_max, half_length)
+    return np.ascontiguousarray(q.T), False
 
 
 def pack_annulus(annulus: Annulus, length_m: float, rng: np.random.Generator,
@@ -194,6 +205,8 @@ def pack_annulus(annulus: Annulus, length_m: float, rng: np.random.Generator,
     scale = annulus.particle_radius_m
     bounds = tuple(b / scale for b in centre_bounds(annulus, length_m))
     p = random_centres(rng, *bounds, target_count(annulus, length_m, solid_fraction))
+    # Numbered along the axis, neighbours are near each other in memory: faster gathers.
+    p = p[np.argsort(p[:, 0], kind="stable")]
     while True:
         p, converged = relax(p, *bounds)
         if converged:

@@ -249,18 +249,24 @@ int FixBondTomatodem::local_index(int tag) {
   return m;
 }
 
+// Unit vector from atom i to atom j (nearest image) into n; returns their distance.
+double FixBondTomatodem::bond_axis(int i, int j, double *n) {
+  double **x = atom->x;
+  for (int d = 0; d < 3; d++) n[d] = x[j][d] - x[i][d];
+  domain->minimum_image(n);
+  const double len = std::sqrt(dot(n, n));
+  if (!(len > 0.0)) error->all(FLERR, "fix tomatodem/bond: bonded atoms at the same position");
+  const double inv_len = 1.0 / len;
+  for (int d = 0; d < 3; d++) n[d] *= inv_len;
+  return len;
+}
+
 // Bonds start unstressed in the geometry of the first run, whatever their gap.
 void FixBondTomatodem::place_bonds() {
-  double **x = atom->x;
   for (size_t k = 0; k < bonds_.size(); k++) {
     Bond &b = bonds_[k];
     if (b.placed) continue;
-    const int i = local_index(b.tag[0]), j = local_index(b.tag[1]);
-    double d[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
-    domain->minimum_image(d);
-    const double len = std::sqrt(dot(d, d));
-    if (!(len > 0.0)) error->all(FLERR, "fix tomatodem/bond: bonded atoms at the same position");
-    for (int c = 0; c < 3; c++) b.n[c] = d[c] / len;
+    bond_axis(local_index(b.tag[0]), local_index(b.tag[1]), b.n);
     b.placed = true;
   }
 }
@@ -283,11 +289,8 @@ void FixBondTomatodem::apply(bool advance) {
     if (b.broken) continue;
     const int i = local_index(b.tag[0]), j = local_index(b.tag[1]);
 
-    double n[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
-    domain->minimum_image(n);
-    const double len = std::sqrt(dot(n, n));
-    const double inv_len = 1.0 / len;
-    for (int d = 0; d < 3; d++) n[d] *= inv_len;
+    double n[3];
+    const double len = bond_axis(i, j, n);
     const double la = len * radius[i] / (radius[i] + radius[j]);
     const double lb = len - la;
     double arm_a[3], arm_b[3];  // c - x_a, c - x_b

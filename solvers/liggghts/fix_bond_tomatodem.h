@@ -52,6 +52,7 @@ class FixBondTomatodem : public Fix {
   enum Criterion { STRESS, FORCE };
 
   void read_bond_file(const char *path);
+  double bond_axis(int i, int j, double *n);
   void place_bonds();
   void apply(bool advance);
   void log_break(const Bond &b, const double *at, double sigma, double tau, const char *which);

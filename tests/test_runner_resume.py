@@ -11,6 +11,10 @@ import sys
 import time
 from pathlib import Path
 
+from click.testing import CliRunner
+
+from tomatodem.cli import cli
+
 from test_runner_deck import needs_liggghts
 from test_runner import launches, processes_under
 
@@ -79,6 +83,9 @@ def test_campaign_killed_twice_resumes_with_every_run_once_and_done(tmp_path):
     rows = kill_when(proc, tmp_path, lambda rows: any(s == "running" for _, s, _ in rows))
     assert not any(s == "done" for _, s, _ in rows)
     assert no_solvers_left(tmp_path / "store")
+    # The index still says running; `runs list` tells that its owner is gone.
+    listing = json.loads(CliRunner().invoke(cli, ["runs", "list", "--json", "--store", str(tmp_path / "store")]).output)
+    assert {r["state"] for r in listing["runs"] if r["status"] == "running"} == {"stale"}
 
     # Second kill: mid-way, with some runs done and others running.
     proc = start(tmp_path)

@@ -176,6 +176,9 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
         req = by_id[rid]
         folder = store.folder(rid)
         marker = store.marker(rid)
+        if marker is None:  # removed since the claim (a concurrent `runs gc`): ask again
+            queue.append(rid)
+            return
         status, failure, reason, feats = judge(req, folder, marker, features)
         store.record(rid, marker, status, failure, reason, feats)
         done[rid] = RunResult(rid, status, folder, feats, reason, from_store, failure, dict(req.label))

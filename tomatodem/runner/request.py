@@ -12,6 +12,7 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path, PurePosixPath
 from typing import Any, Mapping
 
@@ -80,6 +81,8 @@ class RunRequest:
             json.dumps(dict(self.label))
         except TypeError as exc:
             raise CaseError("label", f"must be JSON-serialisable: {exc}") from None
+        object.__setattr__(self, "label", dict(self.label))
+        object.__setattr__(self, "limits", dict(self.limits))
         if self.identity is None:
             object.__setattr__(self, "identity", dict(self.profile.identity()))
         if not self.identity.get("solver"):
@@ -89,7 +92,7 @@ class RunRequest:
     def solver(self) -> str:
         return self.identity["solver"]
 
-    @property
+    @cached_property
     def run_id(self) -> str:
         h = hashlib.sha256(_ID_SCHEME)
         for name, data in self.files.items():

@@ -6,6 +6,7 @@ import csv
 import hashlib
 import math
 import subprocess
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -16,10 +17,12 @@ from tomatodem.solvers.base import file_sha256
 from tomatodem.solvers.liggghts import profile
 from tomatodem.solvers.liggghts.bondfile import write_bond_file
 from tomatodem.solvers.liggghts.lattice import write_lattice_deck
-from tomatodem.solvers.liggghts.twobody import read_thermo, run_two_particle, write_deck
+from tomatodem.solvers.liggghts.twobody import CONTACT, read_thermo, run_two_particle, write_deck
 from tomatodem.solvers.render import num
 
 pytestmark = pytest.mark.solver
+
+REL = 0.01
 
 
 @pytest.fixture(scope="module")
@@ -50,6 +53,25 @@ def test_identity_names_binary_and_library(executable):
     assert ident["solver"] == "liggghts"
     assert ident["executable_sha256"] == file_sha256(executable)
     assert ident["library_sha256"] == file_sha256(profile.LIBRARY.resolve())
+
+
+def test_overlapping_bonded_pair_keeps_its_hertz_contact(executable, tmp_path):
+    """Spheres bonded while overlapping, then pressed together: the reaction is the Hertz
+    force of the overlap plus the bond's k_n A times the approach. At t = 0 the bond is
+    unstressed and the reaction is Hertz alone."""
+    stiff = replace(tb.PAPER_BOND, kn_N_m3=2e10)
+    s = replace(tb.axial(bond=stiff, displacement_m=-2e-6), gap_m=-1e-5)
+    r = run_two_particle(s, tmp_path)
+    shift = r.position_m[:, 1, 0] - r.position_m[0, 1, 0]  # < 0: pressed together
+    overlap = -s.gap_m - shift
+    e_eff = CONTACT["youngs"] / (2 * (1 - CONTACT["poisson"] ** 2))
+    r_eff = s.particle_radius_m / 2
+    hertz = 4 / 3 * e_eff * np.sqrt(r_eff) * overlap**1.5
+    bond = stiff.kn_N_m3 * stiff.area_m2 * shift
+    push_on_held = r.force_N[:, 0, 0]
+    assert push_on_held[0] == pytest.approx(-hertz[0], rel=1e-9)
+    assert push_on_held[-1] == pytest.approx(-hertz[-1] + bond[-1], rel=REL)
+    assert abs(bond[-1]) > 0.5 * hertz[-1]  # both parts count
 
 
 def test_more_than_one_process_is_refused(executable, tmp_path):

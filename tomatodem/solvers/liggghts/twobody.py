@@ -15,6 +15,8 @@ from .profile import DECK, LOG, PROFILE
 
 # Deck keywords by scenario value: only these literals ever reach the deck.
 _CRITERION_KEYWORD = {"stress": "stress", "force": "force"}
+# Hertz contact of the two spheres (acts only where they overlap).
+CONTACT = {"youngs": 1.0e7, "poisson": 0.3, "restitution": 0.5, "friction": 0.5}
 _DUMP_COLUMNS = ("id", "mass", "radius", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay",
                  "omegaz", "fx", "fy", "fz", "tqx", "tqy", "tqz")
 
@@ -46,6 +48,7 @@ def write_deck(scenario: TwoParticleScenario, workdir: Path) -> None:
         v0=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) if held else scenario.initial_velocity_m_s,
         w0=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) if held else scenario.initial_angular_velocity_rad_s,
         skin=0.5 * scenario.particle_radius_m,
+        contact=CONTACT,
         criterion=_CRITERION_KEYWORD[scenario.criterion],
         broken_of_type=3 + b.bond_type,
         damping=scenario.damping_ratio,

@@ -110,6 +110,10 @@ def test_timeout_kills_the_solver_and_a_longer_timeout_reruns_it(tmp_path):
     [again] = run_all(store, [slow], jobs=1, progress=False, allow_failed=True)
     assert again.from_store and launches(counter) == 1
     longer = settle_request(counter=str(counter), timeout_s=1.5, n_side=9, steps=500_000, every=10_000)
+    # The state a campaign SIGKILLed right after claiming the rerun leaves: the row says running,
+    # its owner is gone, and the old (timed-out) folder is still in place.
+    assert store.claim(longer) == "run"
+    store._db.execute("UPDATE runs SET owner_pid = 999999999 WHERE run_id = ?", (longer.run_id,))
     [third] = run_all(store, [longer], jobs=1, progress=False, allow_failed=True)
     assert third.run_id == res.run_id and not third.from_store and launches(counter) == 2
     assert len(store.rows()) == 1

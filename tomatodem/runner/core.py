@@ -133,11 +133,9 @@ def _executor(backend: str, jobs: int, scheduler):
         from .local import LocalExecutor
 
         return LocalExecutor(jobs)
-    if backend == "dask":
-        from .dask_backend import DaskExecutor
+    from .dask_backend import DaskExecutor
 
-        return DaskExecutor(scheduler, jobs)
-    raise CaseError("backend", f"expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    return DaskExecutor(scheduler, jobs)
 
 
 def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, jobs: int | None = None,
@@ -153,12 +151,17 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
     when the failure would repeat.
     """
     if not isinstance(store, RunStore):
-        store = RunStore(store)
+        with RunStore(store) as opened:
+            return run_all(opened, requests, jobs=jobs, backend=backend, scheduler=scheduler, features=features,
+                           progress=progress, allow_failed=allow_failed, rerun_failed=rerun_failed,
+                           progress_stream=progress_stream)
     requests = list(requests)
     if jobs is None:
         jobs = os.cpu_count() or 1
-    if not (isinstance(jobs, int) and jobs >= 1):
+    if not (isinstance(jobs, int) and not isinstance(jobs, bool) and jobs >= 1):
         raise CaseError("jobs", f"expected an integer >= 1, got {jobs!r}")
+    if backend not in BACKENDS:
+        raise CaseError("backend", f"expected one of {', '.join(BACKENDS)}, got {backend!r}")
     by_id: dict[str, RunRequest] = {}
     for req in requests:
         if not isinstance(req, RunRequest):

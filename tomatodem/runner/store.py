@@ -58,11 +58,6 @@ CREATE INDEX IF NOT EXISTS runs_status ON runs (status);
 # Columns added after the first release, for stores created before them.
 _ADDED_COLUMNS = (("cpu_s", "REAL"),)
 
-# Failures a rerun cannot cure: the same deck on the same build fails the same way. A timeout
-# is rerun only with a longer timeout; anything else (a lost Dask worker) is always rerun.
-_REPEATABLE_FAILURES = ("crash", "blowup", "read", "features")
-
-
 def _proc_start(pid: int) -> str | None:
     """Start time of process ``pid`` in clock ticks since boot; tells a live owner from a reused pid."""
     try:
@@ -139,6 +134,12 @@ class RunStore:
     def close(self):
         self._db.close()
 
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
     @contextmanager
     def _write(self):
         """A write transaction taken up front, so two processes never both read-then-claim."""
@@ -195,7 +196,7 @@ class RunStore:
         """
         rid = request.run_id
         host, pid, start = _me()
-        has_marker = self.marker(rid) is not None
+        marker = self.marker(rid)
         with self._write():
             row = self._db.execute("SELECT * FROM runs WHERE run_id = ?", (rid,)).fetchone()
             if row is None:
@@ -206,21 +207,18 @@ class RunStore:
                      json.dumps(dict(request.identity), sort_keys=True), time.time(),
                      request.timeout_s, host, pid, start))
                 return "run"
-            status = row["status"]
-            if status == "running" and owner_alive(row["owner_host"], row["owner_pid"], row["owner_start"]):
+            if row["status"] == "running" and owner_alive(row["owner_host"], row["owner_pid"], row["owner_start"]):
                 return "wait"
-            if has_marker:
-                if status in ("running", "pending"):
-                    # Killed after its folder was committed but before the index said so.
-                    return "stored"
-                if status == "done":
-                    return "stored"
-                if row["failure"] == "timeout":
-                    rerun = request.timeout_s > (row["timeout_s"] or 0.0)
+            # A complete folder answers the request -- also when its row still says running or
+            # pending (the owner died after committing the folder, before recording it) -- unless
+            # running again could end differently: a timeout given more time, a lost worker.
+            # The folder's own record decides, not the row, which a rerun's claim has rewritten.
+            if marker is not None:
+                if marker.get("ended") == "timeout":
+                    rerun = request.timeout_s > marker.get("timeout_s", 0.0)
                 else:
-                    rerun = row["failure"] not in _REPEATABLE_FAILURES
-                rerun = rerun or rerun_failed
-                if not rerun:
+                    rerun = marker.get("ended") == "worker"
+                if not (rerun or (rerun_failed and row["status"] == "failed")):
                     return "stored"
             self._db.execute(
                 "UPDATE runs SET status = 'running', timeout_s = ?, owner_host = ?, owner_pid = ?,"

@@ -44,7 +44,7 @@ BAD = [
     ("zero-stiffness", "bonds.pith_xylem.ks_N_m3", 0.0, "bonds.pith_xylem.ks_N_m3", "(0, 1e+16]"),
     ("zero-strength", "bonds.epidermis_epidermis.tau_max_Pa", 0.0, "bonds.epidermis_epidermis.tau_max_Pa", "(0, 1e+13]"),
     ("poisson-out-of-range", "material.poisson_ratio", 0.5, "material.poisson_ratio", "[0, 0.5)"),
-    ("particle-larger-than-layer", "layers.xylem.particle_diameter_m", 0.7e-3, "layers.xylem.particle_diameter_m", "layer thickness"),
+    ("particle-larger-than-layer", "layers.xylem.particle_diameter_m", 0.8e-3, "layers.xylem.particle_diameter_m", "layer thickness"),
     ("unordered-layer-radii", "layers.xylem.outer_radius_m", 2.0e-3, "layers.xylem.outer_radius_m", "ordered outwards"),
     ("outer-layer-not-at-surface", "layers.epidermis.outer_radius_m", 3.9e-3, "layers.epidermis.outer_radius_m", "stem radius"),
     ("unknown-layer", "layers.cambium", {"outer_radius_m": 3e-3, "particle_diameter_m": 1e-4}, "layers.cambium", "unknown layer"),

@@ -32,6 +32,8 @@ from ..shear import PackingCache, shear_features, shear_request
 from . import steps
 from .steps import RESPONSE, code_name
 
+PROBE_FRACTION = 20
+
 
 @dataclass
 class CampaignConfig:
@@ -68,7 +70,8 @@ class Campaign:
         overrides = {"fidelity.preset": config.fidelity, **config.overrides}
         self.centre = load_case(config.case).with_values(overrides)
         self.traditional = load_case(config.traditional_case).with_values(overrides)
-        self.runs_done = 0
+        self.runs_done = 0   # run results used
+        self.runs_ran = 0    # of those, solver processes started by this campaign
 
     # -- side effects -------------------------------------------------------------------
 
@@ -88,6 +91,7 @@ class Campaign:
         results = run_all(self.store, requests, jobs=cfg.jobs, backend=cfg.backend, scheduler=cfg.scheduler,
                           features=shear_features, progress=self.progress, allow_failed=cfg.allow_failed)
         self.runs_done += len(results)
+        self.runs_ran += sum(not r.from_store for r in results)
         return [r.features if r.ok else None for r in results]
 
     def _responses(self, df: pd.DataFrame, feats: list[dict | None]) -> pd.DataFrame:
@@ -98,6 +102,36 @@ class Campaign:
         if dropped:
             self.say(f"  {dropped} failed run(s) dropped from the fit (--allow-failed)")
         return df
+
+    # -- the time it will take -------------------------------------------------------
+
+    def planned_runs(self) -> int:
+        cfg = self.config
+        k = min(cfg.max_factors, len(self.codes))
+        surface = 2 * k * (k - 1) + cfg.centre_points if k >= 3 else 3**k + max(cfg.centre_points - 1, 0)
+        return cfg.screen_runs + cfg.ascent_points + surface + 3
+
+    def estimate_seconds(self) -> dict:
+        """Wall time of the whole campaign from a probe: the centre case over 1/PROBE_FRACTION
+        of the stroke (solver cost is linear in steps), times the runs, over the parallel slots."""
+        import os
+
+        from ..runner.store import RunStore
+
+        probe = self.centre.with_values({"test.stroke_m": self.centre.test.stroke_m / PROBE_FRACTION})
+        request = shear_request(probe, self.config.solver, self.cache.specimen(probe), label={"step": "probe"})
+        run_all(self.store, [request], jobs=1, features=shear_features, progress=False)
+        row = RunStore(self.store).get(request.run_id)
+        per_run = float(row["wall_s"]) * PROBE_FRACTION
+        slots = min(self.config.jobs or os.cpu_count() or 1, os.cpu_count() or 1)
+        runs = self.planned_runs()
+        return {"runs": runs, "per_run_s": per_run, "slots": slots, "total_s": per_run * runs / slots}
+
+    def announce_estimate(self) -> dict:
+        est = self.estimate_seconds()
+        self.say(f"estimate: {est['runs']} runs of about {est['per_run_s']:.0f} s each on {est['slots']} "
+                 f"slot(s): about {est['total_s'] / 60:.0f} min (runs already in the store cost nothing)")
+        return est
 
     # -- the workflow -------------------------------------------------------------------
 
@@ -110,6 +144,7 @@ class Campaign:
         summary["surface"] = self.surface(summary["ascent"])
         summary["validation"] = self.validate(summary["surface"])
         summary["runs"] = self.runs_done
+        summary["ran"] = self.runs_ran
         (self.folder / "campaign.json").write_text(json.dumps(_plain(summary), indent=1) + "\n")
         from .report import write_report
 
@@ -154,7 +189,8 @@ class Campaign:
         descent = screen_mean > cfg.target_N
         self.say(f"[2/5] steepest {'descent' if descent else 'ascent'} on {', '.join(carried)}: "
                  f"{cfg.ascent_points} points (screen mean {screen_mean:.3g} N, target {cfg.target_N:g} N)")
-        df = ascent_path(coef, centres, points=cfg.ascent_points, half_range=cfg.half_range, key_step=1.0,
+        key_step = steps.ascent_step(coef, screen_mean, cfg.target_N, cfg.ascent_points, cfg.half_range)
+        df = ascent_path(coef, centres, points=cfg.ascent_points, half_range=cfg.half_range, key_step=key_step,
                          descent=descent)
         codes = [n.lower() for n in carried]
         cases = [self.centre.with_values(steps.natural_values(row, codes)) for _, row in df.iterrows()]
@@ -172,7 +208,7 @@ class Campaign:
         if not b["reached"]:
             note += "; the path did not cross the target, so the region is at the end of the path"
         self.say(f"  {note}")
-        return {"factors": carried, "mode": df.attrs.get("mode"), "descent": descent, "bracket": b,
+        return {"factors": carried, "mode": df.attrs.get("mode"), "key_step": key_step, "descent": descent, "bracket": b,
                 "bounds": bounds, "note": note}
 
     def surface(self, ascent: dict) -> dict:

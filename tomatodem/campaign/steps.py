@@ -38,6 +38,36 @@ def natural_values(row: pd.Series, codes: list[str]) -> dict[str, float]:
     return {factor(c).field: float(row[natural_column_name(code_name(c))]) for c in codes}
 
 
+# A path may not take a factor below this fraction of its centre (stiffness, strength and
+# bond radius must stay positive).
+MIN_FRACTION_OF_CENTRE = 0.1
+
+
+def ascent_step(coefficients: dict[str, float], response_at_centre: float, target: float, points: int,
+                half_range: float) -> float:
+    """Step of the key (largest) factor, in coded units, for a steepest-ascent path.
+
+    The paper steps one coded unit (20 %) per point. When the screen's plane says the target
+    lies further away than the path would reach, the step grows so that the plane reaches the
+    target halfway along the path; a steep plane never shrinks it below one unit. A descent
+    is capped so no factor falls below ``MIN_FRACTION_OF_CENTRE`` of its centre.
+    """
+    b = np.array(list(coefficients.values()), float)
+    key = np.abs(b).max()
+    if key == 0:
+        raise CaseError("ascent", "all carried coefficients are zero: no direction to move in")
+    per_unit = float(b @ b) / key            # response change per coded unit of the key factor
+    halfway = (points - 1) / 2
+    step = max(1.0, abs(target - response_at_centre) / (per_unit * halfway))
+    # Factor j moves by sign * (b_j / key) * step per point; those moving down must stay
+    # above MIN_FRACTION_OF_CENTRE of their centre at the last point.
+    sign = 1.0 if target >= response_at_centre else -1.0
+    falling = np.abs(b[sign * b < 0])
+    if falling.size:
+        step = min(step, (1 - MIN_FRACTION_OF_CENTRE) / half_range / ((points - 1) * falling.max() / key))
+    return float(step)
+
+
 def bracket(responses: list[float], target: float) -> dict:
     """The ascent points that bound the response-surface region.
 

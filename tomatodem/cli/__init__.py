@@ -17,6 +17,8 @@ _COMMANDS = [
     ("deck", "deck"),
     ("shear", "shear"),
     ("runs", "runs"),
+    ("calibrate", "calibrate"),
+    ("check", "check"),
 ]
 
 

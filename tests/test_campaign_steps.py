@@ -1,0 +1,66 @@
+"""The pure steps of the campaign against hand computations."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tomatodem.campaign.steps import (MIN_FRACTION_OF_CENTRE, ascent_step, bracket, centre_replicate_index,
+                                      response_surface_design, screen_design, validation_table)
+from tomatodem.case import load_case
+
+
+def test_bracket_is_the_closest_point_and_its_neighbours():
+    # The paper's Table 4: trial 2 (29.8 N) is closest to 28.9 N, trials 1 and 3 bound it.
+    b = bracket([27.4, 29.8, 32.3, 33.9, 36.2, 38.5], 28.9)
+    assert (b["closest"], b["low"], b["high"], b["reached"]) == (1, 0, 2, True)
+
+
+def test_bracket_at_the_end_of_a_path_that_never_reaches():
+    b = bracket([1.0, 2.0, 3.0], 10.0)
+    assert (b["closest"], b["low"], b["high"], b["reached"]) == (2, 1, 2, False)
+
+
+def test_ascent_step_is_the_papers_unit_when_the_target_is_near():
+    assert ascent_step({"X3": 2.45, "X8": 0.48}, 27.4, 28.9, 6, 0.2) == 1.0
+
+
+def test_ascent_step_grows_to_reach_a_far_target_halfway():
+    coef = {"X3": 0.2, "X21": 0.1}
+    step = ascent_step(coef, 1.0, 29.0, 6, 0.2)
+    # The plane's response per coded unit of X3 along the path is (0.2^2 + 0.1^2) / 0.2.
+    per_unit = (0.04 + 0.01) / 0.2
+    assert 1.0 + per_unit * step * 2.5 == pytest.approx(29.0)
+
+
+def test_ascent_step_keeps_falling_factors_positive():
+    coef = {"X3": 1.0, "X8": -0.5}
+    step = ascent_step(coef, 0.0, 1e6, 6, 0.2)
+    # X8 moves by -0.5 * step per point: after 5 points it sits at the floor.
+    x8_last = -0.5 * step * 5
+    assert 1 + 0.2 * x8_last == pytest.approx(MIN_FRACTION_OF_CENTRE)
+
+
+def test_screen_design_natural_levels_are_plus_minus_twenty_percent():
+    case = load_case("paper-enhanced")
+    design, df = screen_design(case, ["x3", "x8", "x21"], 4, 0.2)
+    assert set(df["x3_N_m3"].round(-3)) == {1.6e8, 2.4e8}
+    assert design.n_runs == 4
+
+
+def test_two_factor_surface_design_is_the_3x3_grid_plus_centres():
+    df = response_surface_design(["X3", "X21"], [1.0, 10.0], [3.0, 30.0], centre_points=3, seed=1)
+    assert len(df) == 9 + 2
+    assert sorted(set(df["X3_natural"] if "X3_natural" in df else df["x3_N_m3"])) == [1.0, 2.0, 3.0]
+    idx = centre_replicate_index(df, ["X3", "X21"])
+    assert sorted(idx[idx >= 0]) == [0, 1, 2]
+
+
+def test_validation_errors_in_percent():
+    table = validation_table({"m": {"first_peak_force_N": 10.4, "first_peak_time_s": 2.63,
+                                    "max_force_N": 28.9 * 1.1, "max_force_time_s": 3.93}},
+                             {"first_force_N": 20.8, "first_time_s": 2.63, "second_force_N": 28.9,
+                              "second_time_s": 3.93})
+    row = table.iloc[0]
+    assert row["first_force_N_error_pct"] == pytest.approx(50.0)
+    assert row["second_force_N_error_pct"] == pytest.approx(10.0)
+    assert row["second_time_s_error_pct"] == pytest.approx(0.0)

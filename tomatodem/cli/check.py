@@ -1,0 +1,80 @@
+"""`tomatodem check`: the runs that justify a fidelity preset."""
+
+from pathlib import Path
+
+import click
+
+from ..case import load_case
+from ..checks import curve_change
+from ..runner.core import run_all
+from ..shear import PackingCache, default_store, shear_features, shear_request
+from ..solvers import SOLVERS, backend
+from ._output import emit, json_option
+
+SPEEDUP_TOLERANCE_PCT = 3.0
+SEGMENT_TOLERANCE_PCT = 5.0
+
+
+def _histories(cases_lengths, solver, store, jobs, progress):
+    cache = PackingCache(store)
+    requests = [shear_request(c, solver, cache.specimen(c, length), label={"command": "check"})
+                for c, length in cases_lengths]
+    results = run_all(store, requests, jobs=jobs, features=shear_features, progress=progress)
+    template, _ = backend(solver)
+    return [template.read(r.folder).table for r in results], results
+
+
+_common = [
+    click.option("--case", "case_name", required=True, help="Built-in case name or TOML file."),
+    click.option("--solver", type=click.Choice(SOLVERS), default="liggghts", show_default=True),
+    click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None),
+    click.option("--jobs", type=click.IntRange(1, 1024), default=2, show_default=True),
+    click.option("--no-progress", is_flag=True),
+    json_option,
+]
+
+
+def common(f):
+    for option in reversed(_common):
+        f = option(f)
+    return f
+
+
+@click.group()
+def check():
+    """Justify a fidelity preset with real runs."""
+
+
+@check.command()
+@common
+def speedup(case_name, solver, store, jobs, no_progress, as_json):
+    """The case at its quasi-static speed-up and at half of it: how far the curve moves."""
+    case = load_case(case_name)
+    half = case.with_values({"fidelity.speedup": max(case.fidelity.speedup / 2, 1.0)})
+    (fast, slow), _ = _histories([(case, None), (half, None)], solver, store or default_store(), jobs, not no_progress)
+    change = curve_change(slow, fast)
+    ok = abs(change["rms_change_pct"]) <= SPEEDUP_TOLERANCE_PCT and abs(change["peak_change_pct"]) <= SPEEDUP_TOLERANCE_PCT
+    result = {"case": case.meta.name, "speedup": case.fidelity.speedup, "half_speedup": half.fidelity.speedup,
+              **change, "tolerance_pct": SPEEDUP_TOLERANCE_PCT, "within_tolerance": ok}
+    emit(result, as_json, text=(
+        f"speed-up {case.fidelity.speedup:g} against {half.fidelity.speedup:g}: curve RMS change "
+        f"{change['rms_change_pct']:.2f} %, peak change {change['peak_change_pct']:+.2f} % "
+        f"({'within' if ok else 'OUTSIDE'} {SPEEDUP_TOLERANCE_PCT:g} %)"))
+
+
+@check.command()
+@common
+def segment(case_name, solver, store, jobs, no_progress, as_json):
+    """The quick segment's peak force against the full-length stem's."""
+    case = load_case(case_name).with_values({"fidelity.preset": "quick"})
+    (seg, full), _ = _histories([(case, None), (case, case.stem.length_m)], solver, store or default_store(), jobs,
+                                not no_progress)
+    change = curve_change(full, seg)
+    ok = abs(change["peak_change_pct"]) <= SEGMENT_TOLERANCE_PCT
+    result = {"case": case.meta.name, "segment_length_m": case.fidelity.segment_length_m,
+              "full_length_m": case.stem.length_m, **change, "tolerance_pct": SEGMENT_TOLERANCE_PCT,
+              "within_tolerance": ok}
+    emit(result, as_json, text=(
+        f"segment {1e3 * case.fidelity.segment_length_m:g} mm against {1e3 * case.stem.length_m:g} mm: "
+        f"peak {change['other_peak_N']:.4g} N against {change['reference_peak_N']:.4g} N "
+        f"({change['peak_change_pct']:+.2f} %, {'within' if ok else 'OUTSIDE'} {SEGMENT_TOLERANCE_PCT:g} %)"))

@@ -43,7 +43,7 @@ def test_identical_request_is_answered_from_the_store_without_a_solver(tmp_path)
     req = settle_request(counter=str(counter), label={"point": 1})
     [first] = run_all(store, [req], jobs=1, features=settle_features, progress=False)
     assert first.status == "done" and not first.from_store
-    assert launches(counter) == 1
+    assert counter.read_text() == "launched OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1\n"  # one core per run
     row = store.get(first.run_id)
     assert row["status"] == "done" and row["exit_code"] == 0 and row["attempts"] == 1
     assert row["features"] == first.features and first.features["samples"] == 20

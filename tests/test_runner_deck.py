@@ -115,8 +115,9 @@ class SettleTemplate:
 
 @dataclass
 class LiggghtsProfile:
-    """Runs the stock LIGGGHTS; with ``counter``, every launch first appends a line to that file,
-    so a test can count solver starts independently of the runner's own records."""
+    """Runs the stock LIGGGHTS; with ``counter``, every launch first appends a line to that file
+    (with the thread settings it got), so a test can count solver starts independently of the
+    runner's own records."""
 
     counter: str | None = None
     _identity: dict = field(default=None, repr=False, compare=False)
@@ -127,7 +128,8 @@ class LiggghtsProfile:
         cmd = [LIGGGHTS, "-in", "deck.lmp", "-log", "log.lammps", "-screen", "none"]
         if self.counter is None:
             return cmd
-        return ["/bin/sh", "-c", f"echo launched >> {shlex.quote(self.counter)} && exec {shlex.join(cmd)}"]
+        line = "launched OMP_NUM_THREADS=$OMP_NUM_THREADS OPENBLAS_NUM_THREADS=$OPENBLAS_NUM_THREADS"
+        return ["/bin/sh", "-c", f'echo "{line}" >> {shlex.quote(self.counter)} && exec {shlex.join(cmd)}']
 
     def env(self, threads: int = 1) -> dict[str, str]:
         return {}

@@ -50,3 +50,35 @@ def test_runs_on_dask_workers_land_in_the_store(cluster, tmp_path):
     # Asked again through the cluster object, the store answers and no task is submitted.
     again = run_all(store, good, backend="dask", scheduler=cluster, progress=False)
     assert all(r.from_store for r in again)
+
+
+class Interrupted(Exception):
+    pass
+
+
+def test_interrupt_stops_the_solvers_on_the_workers(cluster, tmp_path):
+    import signal
+    import tempfile
+    import time
+
+    from test_runner import processes_under
+
+    def interrupt(signum, frame):
+        raise Interrupted()
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    signal.setitimer(signal.ITIMER_REAL, 2.0)  # a real signal into the batch, like Ctrl-C
+    try:
+        with pytest.raises(Interrupted):
+            run_all(tmp_path / "store", [settle_request(n_side=9, steps=10**6 + i) for i in range(2)],
+                    backend="dask", scheduler=cluster, progress=False)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    store = RunStore(tmp_path / "store")
+    assert [r["status"] for r in store.rows()] == ["pending", "pending"]
+    worker_dirs = Path(tempfile.gettempdir()) / "tomatodem-run-"
+    t_end = time.monotonic() + 10
+    while processes_under(worker_dirs) and time.monotonic() < t_end:
+        time.sleep(0.1)
+    assert processes_under(worker_dirs) == []  # the workers killed their solvers

@@ -46,7 +46,8 @@ def _child_setup(parent_pid: int):
 
     The solver gets its own process group (so a timeout kills everything it started), which also
     detaches it from the terminal's SIGINT; the parent-death signal makes a SIGKILLed campaign
-    take its solver processes with it instead of leaving them burning cores.
+    take its solver processes with it instead of leaving them burning cores. (preexec_fn in a
+    threaded process is safe here: the child only calls prctl and getppid before exec.)
     """
     if _prctl is not None:
         _prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)

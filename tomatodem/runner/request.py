@@ -39,7 +39,8 @@ def _check_name(name: str) -> str:
     return name
 
 
-@dataclass(frozen=True)
+# eq=False: requests compare by identity; "the same run" is ``a.run_id == b.run_id``.
+@dataclass(frozen=True, eq=False)
 class RunRequest:
     """A deck ready to run.
 

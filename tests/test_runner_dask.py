@@ -82,3 +82,20 @@ def test_interrupt_stops_the_solvers_on_the_workers(cluster, tmp_path):
     while processes_under(worker_dirs) and time.monotonic() < t_end:
         time.sleep(0.1)
     assert processes_under(worker_dirs) == []  # the workers killed their solvers
+
+
+def test_a_lost_worker_fails_the_run_with_its_reason_and_the_next_batch_reruns_it(tmp_path):
+    import dask
+
+    from test_runner_deck import WorkerKiller
+
+    req = settle_request()
+    # Same deck and build, but the launch kills its Dask worker (as an OOM kill or a lost node would).
+    doomed = type(req)(req.files, req.template, WorkerKiller())
+    assert doomed.run_id == req.run_id
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
+            distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        [lost] = run_all(tmp_path / "store", [doomed], backend="dask", scheduler=c, progress=False, allow_failed=True)
+        assert lost.status == "failed" and lost.failure == "worker" and "KilledWorker" in lost.reason
+        [redone] = run_all(tmp_path / "store", [req], backend="dask", scheduler=c, progress=False)
+    assert redone.ok and not redone.from_store

@@ -142,6 +142,13 @@ class LiggghtsProfile:
         return self._identity
 
 
+class WorkerKiller(LiggghtsProfile):
+    """Kills the process that launched it (a Dask worker): a worker lost mid-run."""
+
+    def argv(self, directory: Path) -> list[str]:
+        return ["/bin/sh", "-c", "kill -9 $PPID"]
+
+
 def settle_request(counter: str | None = None, label: dict | None = None, timeout_s: float = 60.0,
                    limits: dict | None = None, **deck) -> RunRequest:
     return RunRequest(settle_deck(**deck), SettleTemplate(), LiggghtsProfile(counter),

@@ -65,27 +65,39 @@ inline void cross(const double *a, const double *b, double *out) {
   out[2] = a[0] * b[1] - a[1] * b[0];
 }
 
-// Rotation carrying unit vector n0 onto unit vector n1 about n0 x n1 (Rodrigues, written
-// with the unnormalised axis so no division by sin), then a turn by phi about n1 as a
-// Cayley rotation, which is exactly orthogonal and needs no libm (sin/cos differ in the
-// last bit between libm's CPU-dependent variants); its angle 2 atan(phi/2) differs from
-// phi by phi^3/12, 1e-10 relative at phi = 1e-3 rad per step.
-// Ends by removing the round-off normal component: v must stay perpendicular to n1.
-void turn_with_bond(double *v, const double *n0, const double *n1, double phi) {
-  double k[3], kv[3], r[3];
-  cross(n0, n1, k);
-  const double c = dot(n0, n1);
-  cross(k, v, kv);
-  const double kdotv = dot(k, v) / (1.0 + c);
-  for (int d = 0; d < 3; d++) r[d] = v[d] * c + kv[d] + k[d] * kdotv;
+// Turns vectors perpendicular to the bond with the bond over one step: the rotation that
+// carries unit vector n0 onto unit vector n1 about n0 x n1 (Rodrigues, written with the
+// unnormalised axis so no division by sin), then a turn by phi about n1 as a Cayley
+// rotation, which is exactly orthogonal and needs no libm (sin/cos differ in the last bit
+// between libm's CPU-dependent variants); its angle 2 atan(phi/2) differs from phi by
+// phi^3/12, 1e-10 relative at phi = 1e-3 rad per step.
+class BondTurn {
+ public:
+  BondTurn(const double *n0, const double *n1, double phi) : n_(n1) {
+    cross(n0, n1, k_);
+    c_ = dot(n0, n1);
+    inv_1pc_ = 1.0 / (1.0 + c_);
+    const double t = 0.5 * phi, scale = 1.0 / (1.0 + t * t);
+    cayley_c_ = (1.0 - t * t) * scale;
+    cayley_s_ = 2.0 * t * scale;
+  }
 
-  const double rn = dot(r, n1);
-  for (int d = 0; d < 3; d++) r[d] -= rn * n1[d];
-  double nr[3];
-  cross(n1, r, nr);
-  const double t = 0.5 * phi, scale = 1.0 / (1.0 + t * t);
-  for (int d = 0; d < 3; d++) v[d] = ((1.0 - t * t) * r[d] + 2.0 * t * nr[d]) * scale;
-}
+  void apply(double *v) const {
+    double kv[3], r[3], nr[3];
+    cross(k_, v, kv);
+    const double kdotv = dot(k_, v) * inv_1pc_;
+    for (int d = 0; d < 3; d++) r[d] = v[d] * c_ + kv[d] + k_[d] * kdotv;
+    // Round-off must not leave a component along the bond.
+    const double rn = dot(r, n_);
+    for (int d = 0; d < 3; d++) r[d] -= rn * n_[d];
+    cross(n_, r, nr);
+    for (int d = 0; d < 3; d++) v[d] = cayley_c_ * r[d] + cayley_s_ * nr[d];
+  }
+
+ private:
+  const double *n_;
+  double k_[3], c_, inv_1pc_, cayley_c_, cayley_s_;
+};
 
 bool parse_double(const std::string &s, double &out) {
   const char *p = s.c_str();
@@ -212,13 +224,17 @@ void FixBondTomatodem::read_bond_file(const char *path) {
     b.tag[0] = id1;
     b.tag[1] = id2;
     b.type = type;
-    b.kn = val[0];
-    b.ks = val[1];
+    const double kn = val[0], ks = val[1], rb = val[4];
+    const double area = M_PI * rb * rb, polar = 0.5 * M_PI * rb * rb * rb * rb;
+    b.kn_a = kn * area;
+    b.ks_a = ks * area;
+    b.ks_j = ks * polar;
+    b.kn_j2 = 0.5 * kn * polar;
     b.sigma_max = val[2];
     b.tau_max = val[3];
-    b.rb = val[4];
-    b.area = M_PI * b.rb * b.rb;
-    b.polar = 0.5 * M_PI * b.rb * b.rb * b.rb * b.rb;
+    b.inv_area = 1.0 / area;
+    b.twist_stress = rb / polar;
+    b.bend_stress = 2.0 * rb / polar;
     b.fn = b.mn = 0.0;
     for (int d = 0; d < 3; d++) b.ft[d] = b.mt[d] = b.n[d] = 0.0;
     b.placed = false;
@@ -313,27 +329,24 @@ void FixBondTomatodem::apply(bool advance) {
       wt[d] = wrel[d] - wn * n[d];
     }
 
-    const double kn_a = b.kn * b.area, ks_a = b.ks * b.area;
-    const double ks_j = b.ks * b.polar, kn_j2 = 0.5 * b.kn * b.polar;
-
     if (advance) {
-      const double phi = 0.5 * (dot(omega[i], n) + dot(omega[j], n)) * dt;
-      turn_with_bond(b.ft, b.n, n, phi);
-      turn_with_bond(b.mt, b.n, n, phi);
+      const BondTurn turn(b.n, n, 0.5 * (dot(omega[i], n) + dot(omega[j], n)) * dt);
+      turn.apply(b.ft);
+      turn.apply(b.mt);
       for (int d = 0; d < 3; d++) b.n[d] = n[d];
 
-      b.fn -= vn * kn_a * dt;
-      b.mn -= wn * ks_j * dt;
+      b.fn -= vn * b.kn_a * dt;
+      b.mn -= wn * b.ks_j * dt;
       for (int d = 0; d < 3; d++) {
-        b.ft[d] -= vt[d] * ks_a * dt;
-        b.mt[d] -= wt[d] * kn_j2 * dt;
+        b.ft[d] -= vt[d] * b.ks_a * dt;
+        b.mt[d] -= wt[d] * b.kn_j2 * dt;
       }
 
-      double sigma = -b.fn / b.area;
-      double tau = std::sqrt(dot(b.ft, b.ft)) / b.area;
+      double sigma = -b.fn * b.inv_area;
+      double tau = std::sqrt(dot(b.ft, b.ft)) * b.inv_area;
       if (criterion_ == STRESS) {
-        sigma += 2.0 * std::sqrt(dot(b.mt, b.mt)) * b.rb / b.polar;
-        tau += std::fabs(b.mn) * b.rb / b.polar;
+        sigma += std::sqrt(dot(b.mt, b.mt)) * b.bend_stress;
+        tau += std::fabs(b.mn) * b.twist_stress;
       }
       const bool by_sigma = sigma > b.sigma_max, by_tau = tau > b.tau_max;
       const bool by_gap = separation_ > 0.0 && len > separation_ * (radius[i] + radius[j]);
@@ -359,10 +372,10 @@ void FixBondTomatodem::apply(bool advance) {
       const double ia = 0.4 * rmass[i] * radius[i] * radius[i];
       const double ib = 0.4 * rmass[j] * radius[j] * radius[j];
       const double ieff = ia * ib / (ia + ib);
-      const double cn = 2.0 * damping_ * std::sqrt(meff * kn_a);
-      const double ct = 2.0 * damping_ * std::sqrt(meff * ks_a);
-      const double ctw = 2.0 * damping_ * std::sqrt(ieff * ks_j);
-      const double cbe = 2.0 * damping_ * std::sqrt(ieff * kn_j2);
+      const double cn = 2.0 * damping_ * std::sqrt(meff * b.kn_a);
+      const double ct = 2.0 * damping_ * std::sqrt(meff * b.ks_a);
+      const double ctw = 2.0 * damping_ * std::sqrt(ieff * b.ks_j);
+      const double cbe = 2.0 * damping_ * std::sqrt(ieff * b.kn_j2);
       for (int d = 0; d < 3; d++) {
         force[d] -= cn * vn * n[d] + ct * vt[d];
         moment[d] -= ctw * wn * n[d] + cbe * wt[d];
@@ -398,8 +411,8 @@ double FixBondTomatodem::compute_vector(int n) {
     for (size_t k = 0; k < bonds_.size(); k++) {
       const Bond &b = bonds_[k];
       if (b.broken) continue;
-      e += 0.5 * b.fn * b.fn / (b.kn * b.area) + 0.5 * dot(b.ft, b.ft) / (b.ks * b.area) +
-           0.5 * b.mn * b.mn / (b.ks * b.polar) + dot(b.mt, b.mt) / (b.kn * b.polar);
+      e += 0.5 * (b.fn * b.fn / b.kn_a + dot(b.ft, b.ft) / b.ks_a + b.mn * b.mn / b.ks_j +
+                  dot(b.mt, b.mt) / b.kn_j2);
     }
     return e;
   }

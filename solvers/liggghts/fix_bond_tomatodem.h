@@ -38,8 +38,11 @@ class FixBondTomatodem : public Fix {
   struct Bond {
     int tag[2];
     int type;
-    double kn, ks, sigma_max, tau_max, rb;  // N/m3, N/m3, Pa, Pa, m
-    double area, polar;                     // pi rb^2, pi rb^4 / 2
+    // Stiffness of each mode, from k_n, k_s (N/m3), A = pi R_b^2, J = pi R_b^4 / 2:
+    double kn_a, ks_a;    // k_n A, k_s A (N/m)
+    double ks_j, kn_j2;   // k_s J, k_n J/2 (N m/rad)
+    double sigma_max, tau_max;  // Pa
+    double inv_area, twist_stress, bend_stress;  // 1/A, R_b/J, 2 R_b/J: load -> stress
     // Elastic state of the force/moment that particle tag[1] feels (tag[0] feels the
     // opposite), kept in the bond's current frame: scalar normal parts along n (F_n < 0
     // in tension), vector tangential parts perpendicular to n.

@@ -39,14 +39,16 @@ def main():
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     base = load_case(args.case)
+    enhanced = base.stem.model == "enhanced"
     load_before = os.getloadavg()[0]
     rows = []
     for seed in args.seeds:
         s, times = build_timed(base.with_values({"meta.seed": seed}))
         absolute, relative = s.largest_overlap()
         rows.append({"seed": seed, **times, "particles": len(s.radii), "bonds": len(s.bonds),
-                     "particles_vs_paper": len(s.radii) / PAPER_PARTICLES - 1,
-                     "bonds_vs_paper": len(s.bonds) / PAPER_BONDS - 1,
+                     # the paper's counts are of its enhanced (three-layer) model
+                     "particles_vs_paper": len(s.radii) / PAPER_PARTICLES - 1 if enhanced else None,
+                     "bonds_vs_paper": len(s.bonds) / PAPER_BONDS - 1 if enhanced else None,
                      "counts": s.counts(), "solid_fraction": s.solid_fractions(),
                      "largest_overlap_m": absolute, "largest_overlap_relative": relative})
     load_after = os.getloadavg()[0]
@@ -57,9 +59,11 @@ def main():
     for r in rows:
         stages = "  ".join(f"{k[:-2]} {v:.1f} s" for k, v in r.items() if k.endswith("_s") and k != "total_s")
         print(f"\nseed {r['seed']}: build {r['total_s']:.1f} s ({stages})")
-        print(f"  particles {r['particles']} ({100 * r['particles_vs_paper']:+.1f} % vs paper {PAPER_PARTICLES}): "
+        vs_paper = enhanced and f" ({100 * r['particles_vs_paper']:+.1f} % vs paper {PAPER_PARTICLES})"
+        print(f"  particles {r['particles']}{vs_paper or ''}: "
               + ", ".join(f"{k} {v}" for k, v in r["counts"]["particles"].items()))
-        print(f"  bonds {r['bonds']} ({100 * r['bonds_vs_paper']:+.1f} % vs paper {PAPER_BONDS}): "
+        vs_paper = enhanced and f" ({100 * r['bonds_vs_paper']:+.1f} % vs paper {PAPER_BONDS})"
+        print(f"  bonds {r['bonds']}{vs_paper or ''}: "
               + ", ".join(f"{k} {v}" for k, v in r["counts"]["bonds"].items()))
         print("  solid fraction " + ", ".join(f"{k} {v:.4f}" for k, v in r["solid_fraction"].items()))
         print(f"  largest overlap {r['largest_overlap_m'] * 1e6:.2f} um = {100 * r['largest_overlap_relative']:.2f} % of the smaller radius")

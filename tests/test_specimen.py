@@ -112,6 +112,13 @@ def test_bonds_are_exactly_the_pairs_within_the_contact_radius(enhanced):
     np.testing.assert_array_equal(s.bonds, expected)
 
 
+@pytest.mark.parametrize("which", ["enhanced", "traditional"])
+def test_every_particle_is_bonded_to_the_rest(which, request):
+    # a particle without a bond would be loose debris in the bonded stem
+    s = request.getfixturevalue(which)
+    assert np.bincount(s.bonds.ravel(), minlength=len(s.radii)).min() >= 1
+
+
 def test_bond_types_are_the_layer_pairs_and_non_adjacent_layers_never_bond(enhanced):
     s = enhanced
     names = s.bond_type_names

@@ -144,11 +144,13 @@ def overlap_per_particle(p: np.ndarray) -> np.ndarray:
 def excess_fraction(p: np.ndarray) -> float:
     """Fraction of particles to remove so that a jammed layer can relax.
 
-    Relaxing a mean overlap o (radius units, contact distance 2) needs lengths scaled by
-    about 1 + o/2, i.e. volumes by 1 + 1.5 o: that much solid is too much.
+    If all of a dense packing's ~3 contacts per particle (coordination 6) overlapped by o
+    (radius units, contact distance 2), lengths would have to grow by about 1 + o/2, volumes
+    by 1 + 1.5 o: that much solid is too much. Summing the actual overlaps over those 3n
+    contacts also covers a packing jammed only in places, where few pairs overlap.
     """
     _, o = overlaps(p)
-    return 1.5 * float(o.mean()) if len(o) else 0.0
+    return 1.5 * float(o.sum()) / (3.0 * len(p)) if len(p) else 0.0
 
 
 def relax(p: np.ndarray, rho_min: float, rho_max: float, half_length: float,

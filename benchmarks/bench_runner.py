@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -55,9 +56,9 @@ def report(name: str, pairs: list[tuple[dict, dict]]) -> None:
         print(f"{name} #{i}: 1 slot {one['wall']:6.2f} s (solver CPU {one['cpu']:6.2f} s, others used "
               f"{one['others_cores']:.2f} cores) | 2 slots {two['wall']:6.2f} s (solver CPU {two['cpu']:6.2f} s, "
               f"others used {two['others_cores']:.2f} cores) | efficiency {eff:.1%}")
-    effs = sorted(one["wall"] / (2 * two["wall"]) for one, two in pairs)
-    best = effs[-1]
-    print(f"{name}: parallel efficiency median {effs[len(effs) // 2]:.1%}, best {best:.1%} "
+    effs = [one["wall"] / (2 * two["wall"]) for one, two in pairs]
+    best = max(effs)
+    print(f"{name}: parallel efficiency median {statistics.median(effs):.1%}, best {best:.1%} "
           f"({'meets' if best >= 0.85 else 'BELOW'} the 85 % target); runner overhead "
           f"{1000 * sum(o['overhead'] for o, _ in pairs) / len(pairs):.0f} ms/run at 1 slot, "
           f"{1000 * sum(t['overhead'] for _, t in pairs) / len(pairs):.0f} ms/run-slot at 2")

@@ -64,6 +64,16 @@ def report(name: str, pairs: list[tuple[dict, dict]]) -> None:
           f"{1000 * sum(t['overhead'] for _, t in pairs) / len(pairs):.0f} ms/run-slot at 2")
 
 
+def store_hits(requests, repeat: int = 5) -> float:
+    """Milliseconds to answer one request from the store (claim, judge from the folder, record)."""
+    with tempfile.TemporaryDirectory(prefix="bench-runner-") as tmp:
+        run_all(tmp, requests, jobs=2, progress=False)
+        t0 = time.perf_counter()
+        for _ in range(repeat):
+            assert all(r.from_store for r in run_all(tmp, requests, jobs=2, progress=False))
+        return (time.perf_counter() - t0) / (repeat * len(requests)) * 1000
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=8)
@@ -84,6 +94,7 @@ def main():
                 LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as two:
             report("dask ", [(measure(requests, 1, "dask", one), measure(requests, 2, "dask", two))
                              for _ in range(args.repeat)])
+    print(f"store hit: {store_hits(requests):.1f} ms per request answered from the store")
     print(f"load after {os.getloadavg()[0]:.2f}")
 
 

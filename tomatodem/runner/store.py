@@ -260,13 +260,17 @@ class RunStore:
         """Write a judged run into the index (idempotent: the same inputs give the same row)."""
         if status not in ("done", "failed"):
             raise ValueError(f"status must be done or failed, got {status!r}")
+        feats = None if features is None else json.dumps(features, sort_keys=True)
+        now = self._db.execute("SELECT status, failure, reason, features, started_at FROM runs WHERE run_id = ?",
+                               (run_id,)).fetchone()
+        if now is not None and tuple(now) == (status, failure, reason, feats, marker.get("started_at")):
+            return  # a store hit judged as before: no write lock for other processes to wait on
         with self._write():
             self._db.execute(
                 "UPDATE runs SET status = ?, failure = ?, reason = ?, features = ?, started_at = ?,"
                 " finished_at = ?, wall_s = ?, cpu_s = ?, exit_code = ?, attempts = ?, log_tail = ?"
                 " WHERE run_id = ?",
-                (status, failure, reason, None if features is None else json.dumps(features, sort_keys=True),
-                 marker.get("started_at"), marker.get("finished_at"), marker.get("wall_s"), marker.get("cpu_s"),
+                (status, failure, reason, feats, marker.get("started_at"), marker.get("finished_at"), marker.get("wall_s"), marker.get("cpu_s"),
                  marker.get("exit_code"), marker.get("attempts", 0), marker.get("log_tail"), run_id))
 
     # ---- housekeeping ----------------------------------------------------------------------

@@ -24,12 +24,13 @@ PAPER_BONDS = 79286
 
 def build_timed(case) -> tuple[object, dict]:
     """build_specimen's two stages, timed: the packing, then the bond network and parameters."""
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     packing = build_packing(case, case.stem.length_m)
     t1 = time.perf_counter()
     s = specimen_from_packing(packing, case)
-    t2 = time.perf_counter()
-    return s, {"packing_s": t1 - t0, "bonds_s": t2 - t1, "total_s": t2 - t0}
+    c2, t2 = time.process_time(), time.perf_counter()
+    # CPU time as well as wall time: on a shared machine the wall time mostly measures the load.
+    return s, {"packing_s": t1 - t0, "bonds_s": t2 - t1, "total_s": t2 - t0, "cpu_total_s": c2 - c0}
 
 
 def main():
@@ -57,8 +58,8 @@ def main():
         return
     print(f"{args.case}, full length {base.stem.length_m * 1e3:g} mm; load {load_before:.2f} before, {load_after:.2f} after")
     for r in rows:
-        stages = "  ".join(f"{k[:-2]} {v:.1f} s" for k, v in r.items() if k.endswith("_s") and k != "total_s")
-        print(f"\nseed {r['seed']}: build {r['total_s']:.1f} s ({stages})")
+        print(f"\nseed {r['seed']}: build {r['total_s']:.1f} s wall (packing {r['packing_s']:.1f} s, "
+              f"bonds {r['bonds_s']:.1f} s), {r['cpu_total_s']:.1f} s CPU")
         vs_paper = enhanced and f" ({100 * r['particles_vs_paper']:+.1f} % vs paper {PAPER_PARTICLES})"
         print(f"  particles {r['particles']}{vs_paper or ''}: "
               + ", ".join(f"{k} {v}" for k, v in r["counts"]["particles"].items()))

@@ -207,6 +207,13 @@ def test_with_bond_parameters_refuses_a_case_with_other_geometry(enhanced):
     assert err.value.field == "layers"
 
 
+def test_arrays_are_read_only_so_a_cached_packing_cannot_be_changed_through_a_specimen(enhanced):
+    with pytest.raises(ValueError, match="read-only"):
+        enhanced.positions[0, 0] = 1.0
+    with pytest.raises(ValueError, match="read-only"):
+        enhanced.bond_kn[0] = 1.0
+
+
 def test_a_cached_packing_gives_the_same_specimen_as_a_fresh_build(enhanced):
     packing = build_packing(ENHANCED)
     assert packing.key == packing_key(ENHANCED)

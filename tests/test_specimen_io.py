@@ -80,6 +80,10 @@ def test_missing_and_non_npz_files_are_refused(tmp_path):
     junk.write_text("not a zip")
     with pytest.raises(CaseError, match="not a readable .npz"):
         Specimen.load(junk)
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(b"PK\x03\x04" + b"\0" * 40)  # a zip's magic, then nothing
+    with pytest.raises(CaseError, match="not a readable .npz"):
+        Specimen.load(truncated)
 
 
 def test_saving_under_a_name_without_npz_is_refused(specimen, tmp_path):

@@ -98,4 +98,5 @@ def show(file, as_json):
         s = Specimen.load(file)
     except CaseError as exc:
         fail(str(exc))
-    emit({"file": file, **report(s)}, as_json, text=report_text(report(s)))
+    result = {"file": file, **report(s)}
+    emit(result, as_json, text=report_text(result))

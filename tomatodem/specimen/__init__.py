@@ -61,7 +61,14 @@ def packing_key(case, length_m: float | None = None) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-@dataclass(frozen=True)
+def _freeze(obj, names) -> None:
+    # Packings are cached and shared between specimens: an in-place edit would silently
+    # change every specimen built from it, so the arrays are read-only.
+    for name in names:
+        getattr(obj, name).setflags(write=False)
+
+
+@dataclass(frozen=True, eq=False)
 class Packing:
     """Geometry only: where the particles are. Axis along x, cross-section centred at y = 0, z = R."""
 
@@ -74,6 +81,9 @@ class Packing:
     diameter_m: float
     seed: int
     key: str
+
+    def __post_init__(self):
+        _freeze(self, ("positions", "radii", "layer"))
 
 
 def build_packing(case, length_m: float | None = None) -> Packing:
@@ -129,6 +139,8 @@ ARRAY_FIELDS = ("positions", "radii", "layer", "bonds", "bond_type", "bond_kn", 
 
 @dataclass(frozen=True, eq=False)
 class Specimen:
+    """A packed, bonded specimen (arrays read-only); the contract the deck writers code against."""
+
     positions: np.ndarray      # (N,3) float64 m; axis along x, x in [-L/2, L/2], section centred at y = 0, z = R
     radii: np.ndarray          # (N,) float64 m
     layer: np.ndarray          # (N,) int8, index into layer_names
@@ -147,6 +159,9 @@ class Specimen:
     seed: int
     packing_key: str           # packing_key(case, length_m) of the case it was packed for
     contact_radius_factor: float
+
+    def __post_init__(self):
+        _freeze(self, ARRAY_FIELDS)
 
     def metadata(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ARRAY_FIELDS}

@@ -23,6 +23,7 @@ The archive holds no pickled objects and is read with allow_pickle=False.
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -115,7 +116,7 @@ def load(path) -> "Specimen":
     try:
         with np.load(path, allow_pickle=False) as data:
             return from_arrays({k: data[k] for k in data.files}, path)
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, zipfile.BadZipFile) as exc:
         if isinstance(exc, CaseError):
             raise
         raise _bad(path, f"not a readable .npz archive ({exc})") from None

@@ -23,7 +23,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 # Solid fraction the particles are inserted at. Random jamming of equal spheres between
-# walls 2 diameters apart (the default xylem) sets in near 0.57; inserting just below it keeps
+# walls 2 diameters apart (the default xylem) sets in near 0.575; inserting below it keeps
 # the relaxation short and still clears the required 0.55.
 TARGET_SOLID_FRACTION = 0.565
 # Relaxation stops when no overlap exceeds this fraction of the particle radius: half of the
@@ -35,7 +35,7 @@ PACKING_VERSION = 1
 _SKIN = 0.4            # Verlet skin of the candidate pair list, in particle radii
 _DT_START = 0.05       # FIRE time steps in units where mass = stiffness = radius = 1;
 _DT_MAX = 0.4          # the stability limit is about 2 / sqrt(2 * coordination) ~ 0.6
-_MAX_STEPS = 20000
+_MAX_STEPS = 20000     # per relaxation round; the stall test normally ends a round first
 # A layer is taken as jammed when its overlap energy has fallen by less than this ratio
 # over the last 2 x _STALL_STEPS steps.
 _STALL_STEPS = 500

@@ -14,7 +14,7 @@ from tomatodem.errors import CaseError
 from tomatodem.runner import RunFailures, RunStore, check_history, run_all
 from tomatodem.runner.request import MARKER_NAME
 
-from test_runner_deck import (LIGGGHTS, SettleTemplate, needs_liggghts, potential_energy_J,
+from test_runner_deck import (SettleTemplate, needs_liggghts, potential_energy_J,
                               settle_features, settle_request)
 
 pytestmark = needs_liggghts

@@ -174,25 +174,36 @@ def test_loaded_bond_turns_with_the_pair(solver, first, axis, tmp_path):
         assert np.linalg.norm(after - rotated(before, axis, 0.5 * np.pi)) < REL * np.linalg.norm(before)
 
 
+# mode: (scenario, stiffness, translational?, component of the reaction on particle 1)
+DAMPED_MODES = {
+    "axial": (tb.axial, lambda b: b.kn_N_m3 * b.area_m2, True, 0),
+    "shear": (tb.shear, lambda b: b.ks_N_m3 * b.area_m2, True, 1),
+    "twist": (tb.twist, lambda b: b.ks_N_m3 * b.polar_m4, False, 0),
+    "bend": (tb.bend, lambda b: 0.5 * b.kn_N_m3 * b.polar_m4, False, 2),
+}
+
+
 @pytest.mark.parametrize("solver", SOLVERS)
-@pytest.mark.parametrize("mode", ["axial", "twist"])
+@pytest.mark.parametrize("mode", DAMPED_MODES)
 def test_damping_adds_the_stated_viscous_term(solver, mode, tmp_path):
     """At constant imposed rate the damping term is a constant offset on the elastic line:
-    2 beta sqrt(m* k_n A) v (axial) or 2 beta sqrt(I* k_s J) w (twist), with reduced mass
-    m* = m1 m2/(m1+m2) and I = 2/5 m r^2."""
+    2 beta sqrt(m* k) v for the forces, 2 beta sqrt(I* k) w for the moments, with
+    m* = m1 m2/(m1+m2), I* likewise and I = 2/5 m r^2."""
     beta = 0.5
-    s = replace(tb.axial() if mode == "axial" else tb.twist(), damping_ratio=beta)
+    make, stiffness_of, translational, axis = DAMPED_MODES[mode]
+    s = replace(make(), damping_ratio=beta)
     r = run_two_particle(solver, s, tmp_path)
-    m1, m2 = r.mass_kg
-    i1, i2 = r.inertia_kg_m2
-    if mode == "axial":
-        stiffness, rate, inertia = s.bond.kn_N_m3 * s.bond.area_m2, s.driven.velocity_m_s[0], m1 * m2 / (m1 + m2)
-        load, amount = r.force_N[:, 0, 0], r.position_m[:, 1, 0] - r.position_m[0, 1, 0]
+    stiffness = stiffness_of(s.bond)
+    if translational:
+        rate = s.driven.velocity_m_s[axis]
+        (m1, m2), load = r.mass_kg, r.force_N[:, 0, axis]
+        amount = r.position_m[:, 1, axis] - r.position_m[0, 1, axis]
     else:
-        stiffness, rate, inertia = s.bond.ks_N_m3 * s.bond.polar_m4, s.driven.angular_velocity_rad_s[0], i1 * i2 / (i1 + i2)
-        load, amount = r.torque_N_m[:, 0, 0], rotation_angle(r, s)
+        rate = s.driven.angular_velocity_rad_s[axis]
+        (m1, m2), load = r.inertia_kg_m2, r.torque_N_m[:, 0, axis]
+        amount = rotation_angle(r, s)
     moving = r.step > 0  # the imposed rate acts from the first step on
     offset = load[moving] - stiffness * amount[moving]
-    expected = 2 * beta * np.sqrt(inertia * stiffness) * rate
+    expected = 2 * beta * np.sqrt(m1 * m2 / (m1 + m2) * stiffness) * rate
     assert offset.mean() == pytest.approx(expected, rel=REL)
     assert offset.std() < REL * expected

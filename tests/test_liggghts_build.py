@@ -89,8 +89,12 @@ def test_same_scenario_gives_byte_identical_output(executable, tmp_path):
     assert (tmp_path / "a/particles.dump").read_bytes() == (tmp_path / "b/particles.dump").read_bytes()
 
 
-def test_break_is_logged_and_counted_by_type(executable, tmp_path):
-    s = tb.to_break("tension", "stress")
+@pytest.mark.parametrize("cause", ["sigma", "separation"])
+def test_break_is_logged_and_counted_by_type(executable, cause, tmp_path):
+    if cause == "sigma":
+        s = tb.to_break("tension", "stress")
+    else:
+        s = replace(tb.axial(displacement_m=5e-5, steps=2000), separation_factor=1.1, output_every=1)
     r = run_two_particle(s, tmp_path)
     with open(tmp_path / "breaks.csv", newline="") as fh:
         events = list(csv.DictReader(fh))
@@ -99,8 +103,8 @@ def test_break_is_logged_and_counted_by_type(executable, tmp_path):
     first_broken = int(r.step[np.argmax(r.bonds_intact == 0)])
     assert int(e["step"]) == first_broken
     assert float(e["time_s"]) == pytest.approx(first_broken * s.timestep_s, rel=1e-12)
-    assert (e["type"], e["id1"], e["id2"], e["criterion"]) == (str(s.bond.bond_type), "1", "2", "sigma")
-    assert float(e["sigma_Pa"]) > s.bond.sigma_max_Pa
+    assert (e["type"], e["id1"], e["id2"], e["criterion"]) == (str(s.bond.bond_type), "1", "2", cause)
+    assert (float(e["sigma_Pa"]) > s.bond.sigma_max_Pa) == (cause == "sigma")
     # Logged at the contact point: mid-way between the equal spheres.
     k = list(r.step).index(first_broken)
     mid = 0.5 * (r.position_m[k, 0] + r.position_m[k, 1])

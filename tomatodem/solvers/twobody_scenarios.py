@@ -78,6 +78,8 @@ class TwoParticleScenario:
     density_kg_m3: float = 960.5
     gap_m: float = 5.0e-5
     damping_ratio: float = 0.0
+    separation_factor: float = 0.0     # > 0: the bond also breaks once the centre distance
+                                       # exceeds this factor times r1 + r2 (contact spheres part)
     driven: RigidMotion | None = None   # None: both particles free
     carried: RigidMotion | None = None  # after `steps`, both particles move rigidly ...
     carried_steps: int = 0              # ... for this many more steps

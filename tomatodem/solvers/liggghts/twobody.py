@@ -52,6 +52,7 @@ def write_deck(scenario: TwoParticleScenario, workdir: Path) -> None:
         criterion=_CRITERION_KEYWORD[scenario.criterion],
         broken_of_type=3 + b.bond_type,
         damping=scenario.damping_ratio,
+        separation=scenario.separation_factor,
         motion=_motion_context(scenario.driven),
         carried=_motion_context(scenario.carried),
         carried_steps=scenario.carried_steps,

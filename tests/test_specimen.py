@@ -1,6 +1,9 @@
 """The specimen contract, checked directly on built specimens (10 mm segments unless stated)."""
 
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -159,6 +162,22 @@ def test_same_seed_gives_identical_arrays(enhanced):
     assert again.digest() == enhanced.digest()
     for name in ("positions", "radii", "layer", "bonds", "bond_type", "bond_kn"):
         assert getattr(again, name).tobytes() == getattr(enhanced, name).tobytes()
+
+
+_DIGEST_IN_A_FRESH_PROCESS = """
+from tomatodem.case import load_case
+from tomatodem.specimen import build_specimen
+print(build_specimen(load_case("paper-enhanced"), 4e-3).digest())
+"""
+
+
+def test_the_packing_does_not_depend_on_the_process_or_the_thread_count():
+    expected = build_specimen(ENHANCED, 4e-3).digest()
+    for threads in ("1", "2"):
+        env = {**os.environ, "OMP_NUM_THREADS": threads, "OPENBLAS_NUM_THREADS": threads, "MKL_NUM_THREADS": threads}
+        out = subprocess.run([sys.executable, "-c", _DIGEST_IN_A_FRESH_PROCESS], env=env, capture_output=True,
+                             text=True, check=True).stdout.strip()
+        assert out == expected, threads
 
 
 def test_another_seed_gives_another_packing_with_counts_within_2_percent(enhanced):

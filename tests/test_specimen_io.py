@@ -32,6 +32,12 @@ def test_save_then_load_gives_the_same_specimen_byte_for_byte(specimen, tmp_path
     assert back.counts() == specimen.counts()
 
 
+def test_saving_creates_missing_folders(specimen, tmp_path):
+    path = tmp_path / "a" / "b" / "s.npz"
+    specimen.save(path)
+    assert Specimen.load(path).digest() == specimen.digest()
+
+
 def test_the_file_holds_the_documented_keys_with_units_and_no_pickles(specimen, tmp_path):
     path = tmp_path / "s.npz"
     specimen.save(path)

@@ -63,6 +63,7 @@ def save(specimen, path) -> None:
     # np.savez appends .npz to a name without it; say so by refusing rather than surprising.
     if path.suffix != ".npz":
         raise CaseError("out", f"expected a file name ending in .npz, got {str(path)!r}")
+    path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "wb") as fh:
         np.savez_compressed(fh, **to_arrays(specimen))
 

@@ -53,15 +53,16 @@ def list_runs(store_dir, status, as_json):
     store = _open(store_dir)
     rows = store.rows(status)
     summary = [{"run_id": r["run_id"], "status": r["status"], "state": _state(r), "solver": r["solver"],
-                "wall_s": r["wall_s"], "started_at": r["started_at"], "attempts": r["attempts"],
+                "wall_s": r["wall_s"], "cpu_s": r["cpu_s"], "started_at": r["started_at"], "attempts": r["attempts"],
                 "failure": r["failure"], "reason": r["reason"], "label": r["label"]} for r in rows]
-    lines = [f"{'RUN ID':12}  {'STATUS':7}  {'SOLVER':8}  {'WALL_S':>8}  {'STARTED (UTC)':20}  LABEL / REASON"]
+    lines = [f"{'RUN ID':12}  {'STATUS':7}  {'SOLVER':8}  {'WALL_S':>8}  {'CPU_S':>8}  {'STARTED (UTC)':20}  "
+             "LABEL / REASON"]
     for s in summary:
-        wall = "" if s["wall_s"] is None else f"{s['wall_s']:.2f}"
+        wall, cpu = ("" if s[k] is None else f"{s[k]:.2f}" for k in ("wall_s", "cpu_s"))
         note = json.dumps(s["label"], sort_keys=True) if s["label"] else ""
         if s["reason"]:
             note = f"{note}  {s['reason']}".strip()
-        lines.append(f"{s['run_id'][:12]}  {s['state']:7}  {s['solver']:8}  {wall:>8}  "
+        lines.append(f"{s['run_id'][:12]}  {s['state']:7}  {s['solver']:8}  {wall:>8}  {cpu:>8}  "
                      f"{_when(s['started_at']):20}  {note[:100]}")
     counts = {st: sum(1 for s in summary if s["status"] == st) for st in STATUSES}
     lines.append(f"{len(summary)} runs in {store.path}: " + ", ".join(f"{n} {st}" for st, n in counts.items()))
@@ -81,7 +82,7 @@ def show(run_id, store_dir, as_json):
              if folder.is_dir() else {})
     result = dict(row, state=_state(row), folder=str(folder), complete=store.marker(row["run_id"]) is not None,
                   files=files)
-    keys = ["run_id", "state", "solver", "folder", "complete", "started_at", "finished_at", "wall_s",
+    keys = ["run_id", "state", "solver", "folder", "complete", "started_at", "finished_at", "wall_s", "cpu_s",
             "timeout_s", "exit_code", "attempts", "failure", "reason", "owner_host", "owner_pid"]
     lines = [f"{k}: {_when(result[k]) if k.endswith('_at') else result[k]}" for k in keys]
     lines.append(f"label: {json.dumps(row['label'], sort_keys=True)}")

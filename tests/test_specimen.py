@@ -12,7 +12,7 @@ from scipy.spatial import cKDTree
 from tomatodem.case import load_case
 from tomatodem.errors import CaseError
 from tomatodem.specimen import (
-    Specimen, build_packing, build_specimen, packing_key, specimen_from_packing, specimen_length_m,
+    build_packing, build_specimen, packing_key, specimen_from_packing, specimen_length_m,
 )
 
 ENHANCED = load_case("paper-enhanced")

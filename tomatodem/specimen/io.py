@@ -25,10 +25,14 @@ from __future__ import annotations
 
 import zipfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import CaseError
+
+if TYPE_CHECKING:  # the package imports this module lazily, so no import cycle at run time
+    from . import Specimen
 
 FORMAT = "tomatodem-specimen"
 FORMAT_VERSION = 1

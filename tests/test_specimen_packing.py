@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from tomatodem.specimen.packing import (
-    Annulus, annulus_volume_m3, centre_bounds, contact_forces, hold_inside, layer_rngs, largest_overlap,
-    overlap_per_particle, pack_annulus, random_centres, solid_fractions, target_count,
+    Annulus, annulus_volume_m3, centre_bounds, contact_forces, excess_fraction, hold_inside, layer_rngs,
+    largest_overlap, overlap_per_particle, pack_annulus, random_centres, relax, solid_fractions, target_count,
 )
 
 
@@ -71,6 +71,21 @@ def test_contact_forces_are_minus_the_numerical_gradient_of_the_overlap_energy()
 def test_overlap_per_particle_sums_each_particles_overlaps():
     p = np.array([[0.0, 0, 0], [1.5, 0, 0], [3.0, 0, 0], [10.0, 0, 0]])
     np.testing.assert_allclose(overlap_per_particle(p), [0.5, 1.0, 0.5, 0.0])
+
+
+def test_excess_fraction_is_one_and_a_half_times_the_overlaps_spread_over_three_contacts_each():
+    p = np.array([[0.0, 0, 0], [1.5, 0, 0], [3.0, 0, 0], [10.0, 0, 0]])
+    assert excess_fraction(p) == pytest.approx(1.5 * (0.5 + 0.5) / (3 * 4))
+
+
+def test_relax_separates_what_fits_and_gives_up_early_on_what_cannot():
+    # two spheres side by side along the axis of a long tube: they separate
+    p, converged = relax(np.array([[0.0, 0, 0], [0.5, 0, 0]]), 0.0, 0.0, 5.0)
+    assert converged and np.linalg.norm(p[1] - p[0]) >= 2.0 - 0.01
+    # two spheres held on the axis within |x| <= 0.5 can never be 2 apart: jammed
+    p, converged = relax(np.array([[-0.1, 0, 0], [0.1, 0, 0]]), 0.0, 0.0, 0.5, max_steps=100_000)
+    assert not converged
+    assert np.abs(p[:, 0]).max() <= 0.5
 
 
 def test_largest_overlap_reports_metres_and_fraction_of_the_smaller_radius():

@@ -1,5 +1,6 @@
 """The per-bond table a YADE script reads (``bonds.npy``): the EDEM bond's springs and
-strengths (DESIGN.md §3) expressed in the quantities YADE's CohFrictPhys holds.
+strengths (DESIGN.md §3) expressed in the quantities YADE's CohFrictPhys holds, and the
+contact stiffness the script adds while bonded particles touch.
 
 Springs: normal k_n A, shear k_s A, twist k_s J, bending k_n J/2, with A = pi R_b^2 and
 J = pi R_b^4 / 2. Force limits for YADE's own breakage: sigma_max A, tau_max A. The stress
@@ -20,12 +21,14 @@ DTYPE = np.dtype([
     ("kn_N_m", "<f8"), ("ks_N_m", "<f8"), ("ktw_N_m_rad", "<f8"), ("kr_N_m_rad", "<f8"),
     ("fn_max_N", "<f8"), ("fs_max_N", "<f8"),
     ("area_m2", "<f8"), ("polar_m4", "<f8"), ("radius_m", "<f8"),
-    ("sigma_max_Pa", "<f8"), ("tau_max_Pa", "<f8"),
+    ("sigma_max_Pa", "<f8"), ("tau_max_Pa", "<f8"), ("contact_kn_N_m", "<f8"),
 ])
 
 
-def bond_table(pairs, bond_type, kn_N_m3, ks_N_m3, sigma_max_Pa, tau_max_Pa, radius_m) -> np.ndarray:
-    """One row per bond; ``pairs`` (M, 2) are 0-based body ids."""
+def bond_table(pairs, bond_type, kn_N_m3, ks_N_m3, sigma_max_Pa, tau_max_Pa, radius_m,
+               contact_kn_N_m=0.0) -> np.ndarray:
+    """One row per bond; ``pairs`` (M, 2) are 0-based body ids. ``contact_kn_N_m``: the
+    normal stiffness added while the bonded particles overlap."""
     pairs = np.asarray(pairs)
     if pairs.ndim != 2 or pairs.shape[1] != 2 or not np.issubdtype(pairs.dtype, np.integer):
         raise CaseError("bonds", "expected an (M, 2) integer array of particle indices")
@@ -51,6 +54,10 @@ def bond_table(pairs, bond_type, kn_N_m3, ks_N_m3, sigma_max_Pa, tau_max_Pa, rad
     table["fs_max_N"] = reals["tau_max_Pa"] * area
     table["area_m2"], table["polar_m4"], table["radius_m"] = area, polar, reals["radius_m"]
     table["sigma_max_Pa"], table["tau_max_Pa"] = reals["sigma_max_Pa"], reals["tau_max_Pa"]
+    contact = np.broadcast_to(np.asarray(contact_kn_N_m, dtype=float), (len(pairs),))
+    if not np.all(np.isfinite(contact)) or np.any(contact < 0):
+        raise CaseError("bonds.contact_kn_N_m", "expected finite stiffnesses >= 0")
+    table["contact_kn_N_m"] = contact
     return table
 
 

@@ -1,0 +1,133 @@
+"""YADE throughput: the tomatodem shear script against stock YADE CohFrict on one packing.
+
+Both run the same small specimen, time step, step count, blade and anvil facets on one
+thread; each prints its own O.run wall time (setup excluded). "Stock" is YADE's usual
+bonded-particle setup: CohFrictMat everywhere, bonds found by YADE's own detection with
+setCohesionNow, the CohesionMoment law for every contact, no Python during the run.
+The tomatodem script adds the exact bond list, Hertz-Mindlin for unbonded contacts and
+the Python bond pass every CHECK_EVERY steps (stress criterion, Hertz for touching bonds).
+
+    .venv/bin/python benchmarks/bench_yade.py [--length 3e-3] [--steps 6000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import tempfile
+from pathlib import Path
+
+from tomatodem.case import load_case
+from tomatodem.solvers.render import num
+from tomatodem.solvers.yade import PROFILE, TEMPLATE
+from tomatodem.solvers.yade import template as yade_template
+from tomatodem.specimen import build_specimen
+
+TIMING = re.compile(r"tomatodem: (\d+) steps of (\d+) particles in ([0-9.e+-]+) s")
+
+STOCK = """\
+import sys, time
+sys.path.insert(0, "/usr/lib/x86_64-linux-gnu/yade-double/py")
+import numpy as np
+from yade import *
+from yade import utils
+from yade.minieigenHP import Vector3
+p = np.load("particles.npy")
+stem = O.materials.append(CohFrictMat(young={young}, poisson={poisson}, density={density}, frictionAngle=0.5,
+                                      normalCohesion=4e7, shearCohesion=3.2e7, isCohesive=True, momentRotationLaw=True))
+steel = O.materials.append(CohFrictMat(young=2e11, poisson=0.3, density=7850, frictionAngle=0.5, isCohesive=False))
+O.bodies.append([utils.sphere((float(a["x"]), float(a["y"]), float(a["z"])), float(a["r"]), material=stem) for a in p])
+blade = O.bodies.append([utils.facet([tuple(map(float, v)) for v in t], material=steel, fixed=True) for t in np.load("blade.npy")])
+O.bodies.append([utils.facet([tuple(map(float, v)) for v in t], material=steel, fixed=True) for t in np.load("anvil.npy")])
+for i in blade:
+    O.bodies[i].state.vel = Vector3(0, 0, -{velocity})
+bo1 = Bo1_Sphere_Aabb(aabbEnlargeFactor={factor})
+ig2 = Ig2_Sphere_Sphere_ScGeom6D(interactionDetectionFactor={factor})
+O.engines = [ForceResetter(), InsertionSortCollider([bo1, Bo1_Facet_Aabb()]),
+             InteractionLoop([ig2, Ig2_Facet_Sphere_ScGeom6D()],
+                             [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(setCohesionNow=True)],
+                             [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(useIncrementalForm=True)]),
+             NewtonIntegrator(damping=0.0, gravity=Vector3(0, 0, -9.81))]
+O.dt = {dt}
+O.step()
+# The usual idiom: bonds are made on the first step, then detection returns to contact;
+# the paper's per-bond springs and limits are set once (DESIGN.md §2), so both scripts
+# integrate the same stiffness and the same motion.
+bo1.aabbEnlargeFactor = ig2.interactionDetectionFactor = 1.0
+table = np.load("bonds.npy")
+row = {{(int(t["a"]), int(t["b"])): t for t in table}}
+typical = table[len(table) // 2]
+bonds = 0
+for i in O.interactions:
+    if i.isReal and isinstance(i.phys, CohFrictPhys) and not i.phys.cohesionBroken:
+        t = row.get((min(i.id1, i.id2), max(i.id1, i.id2)), typical)
+        i.phys.kn, i.phys.ks = float(t["kn_N_m"]), float(t["ks_N_m"])
+        i.phys.kr, i.phys.ktw = float(t["kr_N_m_rad"]), float(t["ktw_N_m_rad"])
+        i.phys.normalAdhesion, i.phys.shearAdhesion = float(t["fn_max_N"]), float(t["fs_max_N"])
+        i.phys.unp = i.geom.penetrationDepth
+        bonds += 1
+started = time.perf_counter()
+O.run({steps}, True)
+print("tomatodem: %d steps of %d particles in %.6f s" % ({steps}, len(p), time.perf_counter() - started))
+print("stock bonds", bonds)
+"""
+
+
+def timed(folder: Path) -> tuple[int, int, float]:
+    found = TIMING.search((folder / "yade.log").read_text())
+    steps, particles, seconds = int(found[1]), int(found[2]), float(found[3])
+    return steps, particles, seconds
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--length", type=float, default=3e-3, help="specimen length, m")
+    ap.add_argument("--steps", type=int, default=6000)
+    ap.add_argument("--check-every", type=int, nargs="+", default=[10, 30, 10**9],
+                    help="bond pass intervals to time; 10**9: never (isolates the pass's cost)")
+    args = ap.parse_args()
+
+    case = load_case("paper-enhanced")
+    specimen = build_specimen(case, args.length)
+    results = {}
+    with tempfile.TemporaryDirectory(prefix="bench-yade-") as tmp:
+        base = Path(tmp)
+        for k in args.check_every:
+            folder = base / f"tomatodem-{k}"
+            yade_template.CHECK_EVERY = k
+            TEMPLATE.write(case, specimen, folder)
+            meta = json.loads((folder / "run.json").read_text())
+            # Keep the case's step and blade, only cut the stroke to the benchmark's length.
+            script = (folder / "script.py").read_text()
+            script = re.sub(r"^STEPS = \d+$", f"STEPS = {args.steps - 1}", script, flags=re.M)
+            script = re.sub(r"^OUTPUT_EVERY = \d+$", f"OUTPUT_EVERY = {meta['output_every']}", script, flags=re.M)
+            (folder / "script.py").write_text(script)
+            PROFILE.run(folder)
+            results[f"tomatodem K={k}"] = timed(folder)
+        stock = base / "stock"
+        stock.mkdir()
+        for name in ("particles.npy", "bonds.npy", "blade.npy", "anvil.npy"):
+            (stock / name).write_bytes((folder / name).read_bytes())
+        e = yade_template.youngs_modulus(case.material.shear_modulus_Pa, case.material.poisson_ratio)
+        (stock / "script.py").write_text(STOCK.format(
+            young=num(e), poisson=num(case.material.poisson_ratio), density=num(case.material.density_kg_m3),
+            velocity=num(meta["blade_velocity_m_s"]), factor=num(case.bonds.contact_radius_factor),
+            dt=num(meta["dt_s"]), steps=num(args.steps)))
+        PROFILE.run(stock)
+        results["stock CohFrict"] = timed(stock)
+        stock_bonds = re.search(r"stock bonds (\d+)", (stock / "yade.log").read_text())[1]
+
+    print(f"specimen: {len(specimen.radii)} particles, {len(specimen.bonds)} bonds "
+          f"(stock detection: {stock_bonds}); {args.steps} steps of {meta['dt_s']:.3g} s, 1 thread")
+    ref = results["stock CohFrict"]
+    ref_rate = ref[0] * ref[1] / ref[2]
+    print(f"{'run':<18} {'wall s':>8} {'particle-steps/s':>17} {'cost vs stock':>14}")
+    for name, (steps, particles, seconds) in results.items():
+        rate = steps * particles / seconds
+        print(f"{name:<18} {seconds:8.2f} {rate:17.4g} {ref_rate / rate - 1:+13.1%}")
+
+
+if __name__ == "__main__":
+    main()

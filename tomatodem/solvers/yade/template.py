@@ -1,0 +1,140 @@
+"""The YADE shear-test deck: writes a runnable folder, reads its outputs back.
+
+Folder contents: script.py (rendered from templates/yade/shear.py.j2), particles.npy,
+bonds.npy (see ``bonds.py``), blade.npy and anvil.npy (the rig's triangles, (T, 3, 3) m),
+run.json (metadata). Outputs: history.csv (one row per output sample), breaks.csv (bond
+break events), yade.log.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ... import history as hist
+from ...errors import CaseError, SolverError
+from ...rig import build_rig
+from ...timestep import time_step
+from ..base import History
+from ..render import render
+from .bonds import bond_table, write_bond_table
+from .profile import SCRIPT
+
+HISTORY_FILE = "history.csv"
+BREAKS_FILE = "breaks.csv"
+# Steps between evaluations of the stress criterion (YADE applies the force limits every
+# step). A bond breaks up to CHECK_EVERY - 1 steps late: on the two-particle bending test
+# (2,000 steps to failure) 10 steps cost 0.5 % of the break moment, 1 step 0.2 % (geometric).
+CHECK_EVERY = 10
+
+# Overlap, as a fraction of the smaller radius, at which the linear contact spring of a
+# touching bonded pair matches Hertz (see bonded_contact_stiffness).
+BONDED_CONTACT_OVERLAP = 0.02
+
+PARTICLE_DTYPE = np.dtype([("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("r", "<f8"), ("layer", "<i8")])
+
+
+def youngs_modulus(shear_modulus_Pa: float, poisson_ratio: float) -> float:
+    """The paper's Eq. 1 solved for E."""
+    return 2.0 * shear_modulus_Pa * (1.0 + poisson_ratio)
+
+
+def bonded_contact_stiffness(radius_a, radius_b, youngs_Pa: float, poisson: float) -> np.ndarray:
+    """The linear spring standing in for Hertz while bonded particles overlap: the Hertz
+    secant 4/3 E* sqrt(R* delta) at delta = BONDED_CONTACT_OVERLAP x the smaller radius
+    (DEM practice keeps overlaps near 1-5 % of the radius)."""
+    e_star = youngs_Pa / (2.0 * (1.0 - poisson**2))
+    r_star = radius_a * radius_b / (radius_a + radius_b)
+    delta = BONDED_CONTACT_OVERLAP * np.minimum(radius_a, radius_b)
+    return 4.0 / 3.0 * e_star * np.sqrt(r_star * delta)
+
+
+def check_interval(output_every: int, target: int = CHECK_EVERY) -> int:
+    """The divisor of ``output_every`` nearest ``target`` from below, so that every sample
+    follows a check and reports an up-to-date bond count."""
+    return max(d for d in range(1, min(target, output_every) + 1) if output_every % d == 0)
+
+
+def rolling_stiffness(specimen, density: float, limit_dt_s: float) -> float:
+    """YADE's Mindlin law resists rolling with an elastic-plastic spring (limit eta R F_n)
+    where EDEM applies a constant torque. The stiffest spring the time step allows for the
+    lightest particle, I / dt_limit^2, makes it plastic soonest."""
+    r = float(specimen.radii.min())
+    inertia = 0.4 * density * 4.0 / 3.0 * math.pi * r**3 * r**2
+    return inertia / limit_dt_s**2
+
+
+class YadeTemplate:
+    solver = "yade"
+
+    def write(self, case, specimen, directory: Path, bonded: bool = True) -> list[str]:
+        if case.bonds.damping_ratio:
+            raise CaseError("bonds.damping_ratio", "YADE's CohFrict law has no viscous bond damping; use 0 with --solver yade")
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        step = time_step(case, specimen)
+        rig = build_rig(case, specimen, step["dt_s"])
+        mat, steel, contact = case.material, case.steel, case.contact
+        e_stem = youngs_modulus(mat.shear_modulus_Pa, mat.poisson_ratio)
+
+        particles = np.zeros(len(specimen.radii), dtype=PARTICLE_DTYPE)
+        particles["x"], particles["y"], particles["z"] = specimen.positions.T
+        particles["r"], particles["layer"] = specimen.radii, specimen.layer
+        np.save(directory / "particles.npy", particles, allow_pickle=False)
+        pairs = specimen.bonds.astype(np.int64) if bonded else np.zeros((0, 2), np.int64)
+        keep = slice(None) if bonded else slice(0)
+        ra, rb = specimen.radii[pairs[:, 0]], specimen.radii[pairs[:, 1]]
+        write_bond_table(directory / "bonds.npy", bond_table(
+            pairs, specimen.bond_type[keep], specimen.bond_kn[keep], specimen.bond_ks[keep],
+            specimen.bond_sigma[keep], specimen.bond_tau[keep], specimen.bond_radius[keep],
+            contact_kn_N_m=bonded_contact_stiffness(ra, rb, e_stem, mat.poisson_ratio)))
+        np.save(directory / "blade.npy", np.ascontiguousarray(rig.blade, dtype="<f8"), allow_pickle=False)
+        np.save(directory / "anvil.npy", np.ascontiguousarray(rig.anvil, dtype="<f8"), allow_pickle=False)
+
+        friction = {k: math.atan(contact[k].static_friction) for k in ("stem_stem", "stem_steel")}
+        script = render(
+            "yade/shear.py.j2",
+            stress_criterion=int(case.bonds.criterion == "stress"),
+            check_every=check_interval(rig.output_every),
+            dt=step["dt_s"], n_steps=rig.n_steps, output_every=rig.output_every,
+            blade_velocity=rig.blade_velocity_m_s,
+            stem={"young": e_stem, "poisson": mat.poisson_ratio, "density": mat.density_kg_m3,
+                  "friction_angle": friction["stem_stem"]},
+            steel={"young": youngs_modulus(steel.shear_modulus_Pa, steel.poisson_ratio),
+                   "poisson": steel.poisson_ratio, "density": steel.density_kg_m3,
+                   "friction_angle": friction["stem_steel"]},
+            restitution={k: contact[k].restitution for k in ("stem_stem", "stem_steel")},
+            friction_angle=friction,
+            # One rolling coefficient for every contact: YADE's Ip2 takes a single eta.
+            rolling={"coefficient": contact.stem_stem.rolling_friction,
+                     "stiffness": rolling_stiffness(specimen, mat.density_kg_m3, step["dt_s"] / step["safety"])},
+            friction_tan=contact.stem_stem.static_friction,
+        )
+        (directory / SCRIPT).write_text(script)
+        meta = hist.run_meta(case, specimen, step, rig)
+        meta.update(solver=self.solver, bonded=bonded)
+        return ["particles.npy", "bonds.npy", "blade.npy", "anvil.npy", SCRIPT, hist.write_meta(directory, meta)]
+
+    def read(self, directory: Path) -> History:
+        directory = Path(directory)
+        meta = hist.read_meta(directory)
+        path = directory / HISTORY_FILE
+        if not path.exists():
+            raise SolverError(f"{path} is missing: the run did not finish")
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        if data.size == 0:
+            raise SolverError(f"{path} holds no samples")
+        history = hist.from_steps(meta, data[:, 0], data[:, 1], data[:, 2], data[:, 3])
+        hist.check_sane(history)
+        return history
+
+    @staticmethod
+    def read_breaks(directory: Path) -> pd.DataFrame:
+        path = Path(directory) / BREAKS_FILE
+        return pd.read_csv(path) if path.exists() else pd.DataFrame()
+
+
+TEMPLATE = YadeTemplate()

@@ -90,8 +90,8 @@ def main():
         from distributed import LocalCluster
 
         # Clusters start outside the timed batches: their start-up is not the runner's cost.
-        with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as one, \
-                LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as two:
+        with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as one, \
+                LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as two:
             report("dask ", [(measure(requests, 1, "dask", one), measure(requests, 2, "dask", two))
                              for _ in range(args.repeat)])
     print(f"store hit: {store_hits(requests):.1f} ms per request answered from the store")

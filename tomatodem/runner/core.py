@@ -12,6 +12,7 @@ import json
 import math
 import os
 import shutil
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -26,7 +27,8 @@ from .request import LIMIT_COLUMNS, RunRequest
 from .store import RunStore
 
 BACKENDS = ("local", "dask")
-_WAIT_RECHECK_S = 1.0
+_WAIT_RECHECK_S = 1.0   # how often to ask whether another process finished a run we wait for
+_REDRAW_S = 0.5         # progress refresh (the ETA moves) while nothing finishes
 
 
 @dataclass(frozen=True)
@@ -192,8 +194,11 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
         bar.update(len(done) - n_failed, n_failed, len(inflight), n_stored, ran)
 
     executor = None
+    # Set by a finishing run, so the next one starts at once rather than at the next poll.
+    wake = threading.Event()
     try:
         while queue or inflight or waiting:
+            wake.clear()
             now = time.monotonic()
             for rid in [r for r, t in waiting.items() if t <= now]:
                 del waiting[rid]
@@ -209,9 +214,11 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
                     if executor is None:
                         executor = _executor(backend, jobs, scheduler)
                     workdir = store.new_workdir(rid)
-                    inflight[rid] = (executor.submit(by_id[rid], workdir), workdir)
+                    handle = executor.submit(by_id[rid], workdir)
+                    handle.add_done_callback(lambda _: wake.set())
+                    inflight[rid] = (handle, workdir)
             for rid, (handle, workdir) in list(inflight.items()):
-                if executor.done(handle):
+                if handle.done():
                     marker = executor.collect(handle, workdir)
                     store.commit(rid, workdir, marker)
                     del inflight[rid]
@@ -219,7 +226,7 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
                     finish(rid, from_store=False)
             draw()
             if inflight or waiting:
-                time.sleep(0.05)
+                wake.wait(_REDRAW_S)
     except BaseException:
         # Interrupted (Ctrl-C, an error): stop our solvers and give their runs back as pending.
         if executor is not None:

@@ -29,7 +29,7 @@ class _RemoteCancel:
         self._set = False
 
     def is_set(self) -> bool:
-        # run_deck polls every few ms; one scheduler round trip per second is plenty.
+        # run_deck checks several times a second; one scheduler round trip per second is plenty.
         now = time.monotonic()
         if not self._set and now - self._checked > _CANCEL_POLL_S:
             from distributed import Event
@@ -57,7 +57,7 @@ class DaskExecutor:
         self._owned = []
         if scheduler is None:
             cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+                                   dashboard_address=":0")
             self._owned.append(cluster)
             scheduler = cluster
         if isinstance(scheduler, Client):
@@ -84,10 +84,6 @@ class DaskExecutor:
                                   key=f"tomatodem-run-{request.run_id[:16]}-{uuid.uuid4().hex[:8]}")
         self._futures.append(fut)
         return fut
-
-    @staticmethod
-    def done(handle) -> bool:
-        return handle.done()
 
     @staticmethod
     def collect(handle, workdir: Path) -> dict:

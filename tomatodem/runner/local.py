@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import select
 import shutil
 import signal
 import socket
@@ -32,7 +33,9 @@ _SOLO_MPI = {"OMPI_MCA_ess_singleton_isolated": "1"}
 
 _LOG_LINES = 25
 _LOG_CHARS = 6000
-_POLL_S = 0.05
+# How often a running solver's cancel flag and deadline are checked. Its exit is noticed at
+# once (a pidfd), so this does not delay the next run.
+_CHECK_S = 0.2
 
 try:
     _prctl = ctypes.CDLL(None, use_errno=True).prctl
@@ -142,17 +145,22 @@ def _launch_once(profile, directory: Path, env: dict, timeout_s: float, cancel) 
                                 stderr=subprocess.STDOUT, start_new_session=True,
                                 preexec_fn=lambda parent=os.getpid(): _child_setup(parent))
     deadline = time.monotonic() + timeout_s
+    exited = select.poll()
+    pidfd = os.pidfd_open(proc.pid)
+    exited.register(pidfd, select.POLLIN)
     try:
         while True:
             cpu = _reap(proc, block=False)
             if cpu is not None:
                 return proc.returncode, "exited", cpu
-            how = "cancelled" if cancel.is_set() else "timeout" if time.monotonic() > deadline else None
+            left = deadline - time.monotonic()
+            how = "cancelled" if cancel.is_set() else "timeout" if left <= 0 else None
             if how:
                 _kill_group(proc)
                 return None, how, _reap(proc, block=True)
-            time.sleep(_POLL_S)
+            exited.poll(1000 * min(_CHECK_S, left))
     finally:
+        os.close(pidfd)
         # Whatever the solver forked must not outlive the run either.
         _kill_group(proc)
 
@@ -216,10 +224,6 @@ class LocalExecutor:
     def submit(self, request, workdir: Path):
         return self._pool.submit(run_deck, request.files, request.profile, workdir,
                                  request.timeout_s, request.threads, self._cancel)
-
-    @staticmethod
-    def done(handle) -> bool:
-        return handle.done()
 
     @staticmethod
     def collect(handle, workdir: Path) -> dict:

@@ -58,7 +58,6 @@ class Interrupted(Exception):
 
 def test_interrupt_stops_the_solvers_on_the_workers(cluster, tmp_path):
     import signal
-    import tempfile
     import time
 
     from test_runner import processes_under
@@ -77,11 +76,12 @@ def test_interrupt_stops_the_solvers_on_the_workers(cluster, tmp_path):
         signal.signal(signal.SIGALRM, previous)
     store = RunStore(tmp_path / "store")
     assert [r["status"] for r in store.rows()] == ["pending", "pending"]
-    worker_dirs = Path(tempfile.gettempdir()) / "tomatodem-run-"
+    with distributed.Client(cluster) as client:
+        scratch = list(client.run(lambda dask_worker: dask_worker.local_directory).values())
     t_end = time.monotonic() + 10
-    while processes_under(worker_dirs) and time.monotonic() < t_end:
+    while any(processes_under(Path(d)) for d in scratch) and time.monotonic() < t_end:
         time.sleep(0.1)
-    assert processes_under(worker_dirs) == []  # the workers killed their solvers
+    assert not any(processes_under(Path(d)) for d in scratch)  # the workers killed their solvers
 
 
 def test_a_lost_worker_fails_the_run_with_its_reason_and_the_next_batch_reruns_it(tmp_path):

@@ -40,8 +40,14 @@ class _RemoteCancel:
 
 
 def _execute_remote(files, profile, timeout_s, threads, cancel_name):
-    """On the worker: run the deck in a private temp folder and return (marker, {name: bytes})."""
-    directory = Path(tempfile.mkdtemp(prefix="tomatodem-run-"))
+    """On the worker: run the deck in a private temp folder and return (marker, {name: bytes}).
+
+    The folder lives in the worker's own scratch directory, which Dask purges when a worker
+    dies: a run on a killed worker leaves nothing behind.
+    """
+    from distributed import get_worker
+
+    directory = Path(tempfile.mkdtemp(prefix="tomatodem-run-", dir=get_worker().local_directory))
     try:
         marker = run_deck(files, profile, directory, timeout_s, threads, _RemoteCancel(cancel_name))
         out = {str(p.relative_to(directory)): p.read_bytes() for p in sorted(directory.rglob("*")) if p.is_file()}

@@ -15,8 +15,11 @@ from tomatodem.specimen import (
     build_packing, build_specimen, packing_key, specimen_from_packing, specimen_length_m,
 )
 
-ENHANCED = load_case("paper-enhanced")
-TRADITIONAL = load_case("paper-traditional")
+# 10 mm segments, whatever the built-in quick preset is: below about 7 mm the one-particle
+# epidermis cannot reach the 0.55 solid fraction (docs/specimen.md).
+SEGMENT = {"fidelity.segment_length_m": 10e-3}
+ENHANCED = load_case("paper-enhanced").with_values(SEGMENT)
+TRADITIONAL = load_case("paper-traditional").with_values(SEGMENT)
 
 
 @pytest.fixture(scope="module")

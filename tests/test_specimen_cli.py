@@ -29,7 +29,7 @@ def test_build_reports_counts_fractions_overlap_and_time_and_writes_the_files(tm
     assert 0 < report["largest_overlap_relative"] <= 0.02
     assert report["largest_overlap_m"] == pytest.approx(report["largest_overlap_relative"] * 0.375e-3)
     assert report["build_time_s"] > 0
-    assert report["length_m"] == 10e-3
+    assert report["length_m"] == load_case("paper-traditional").fidelity.segment_length_m
     assert sorted(p.name for p in vtk.iterdir()) == ["bonds.vtk", "particles.vtk"]
 
 

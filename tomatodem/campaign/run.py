@@ -25,6 +25,7 @@ from ..doe.ascent import ascent_path
 from ..doe.levels import bounded_to_natural, natural_column_name
 from ..doe.plots import half_normal_plot
 from ..errors import CaseError
+from ..jsonsafe import plain
 from ..rsm.fit import fit_second_order
 from ..rsm.solve import solve_target
 from ..runner.core import run_all
@@ -145,7 +146,7 @@ class Campaign:
         summary["validation"] = self.validate(summary["surface"])
         summary["runs"] = self.runs_done
         summary["ran"] = self.runs_ran
-        (self.folder / "campaign.json").write_text(json.dumps(_plain(summary), indent=1) + "\n")
+        (self.folder / "campaign.json").write_text(json.dumps(plain(summary), indent=1) + "\n")
         from .report import write_report
 
         summary["report"] = str(write_report(self.folder, summary))
@@ -299,16 +300,3 @@ class Campaign:
         plot_force_curves(curves, self.folder / "validation_curves.png", title="Validation: force against time",
                           peaks={"measured peaks (Fig. 9)": list(zip(phys["time_s"], phys["force_N"]))})
 
-
-def _plain(obj):
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, (np.floating, np.integer, np.bool_)):
-        return obj.item()
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    return obj

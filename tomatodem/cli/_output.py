@@ -1,34 +1,19 @@
 """How every command reports: a human table by default, one JSON document with --json."""
 
 import json
-import math
 import sys
 
 import click
-import numpy as np
+
+from ..jsonsafe import plain
 
 json_option = click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of text.")
-
-
-def _plain(obj):
-    """Make numpy scalars/arrays and non-finite floats JSON-safe (NaN becomes null)."""
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _plain(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def emit(result: dict, as_json: bool, text: str | None = None) -> None:
     """Print ``result`` as JSON, or ``text`` (falling back to key: value lines)."""
     if as_json:
-        click.echo(json.dumps(_plain(result), indent=2, sort_keys=False))
+        click.echo(json.dumps(plain(result), indent=2, sort_keys=False))
         return
     if text is None:
         text = "\n".join(f"{k}: {v}" for k, v in result.items())

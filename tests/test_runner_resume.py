@@ -114,6 +114,7 @@ def test_campaign_killed_twice_resumes_with_every_run_once_and_done(tmp_path):
     assert launches(tmp_path / "launches") - launched_before == sum(not r["from_store"] for r in results)
     store = tmp_path / "store"
     assert sorted(p.name for p in (store / "runs").glob("*/*")) == sorted(rid for rid, _, _ in rows)
+    assert list((store / "tmp").iterdir()) == []  # the killed runs' work folders went with their takeover
 
 
 def test_two_campaigns_sharing_a_store_run_each_deck_once(tmp_path):

@@ -223,7 +223,11 @@ class RunStore:
             self._db.execute(
                 "UPDATE runs SET status = 'running', timeout_s = ?, owner_host = ?, owner_pid = ?,"
                 " owner_start = ? WHERE run_id = ?", (request.timeout_s, host, pid, start, rid))
-            return "run"
+        # What a killed owner left of this run is dead weight now.
+        for entry in self.tmp_dir.glob(f"{rid}.*"):
+            if _stale_temp(entry.name):
+                shutil.rmtree(entry, ignore_errors=True)
+        return "run"
 
     def release(self, run_id: str) -> None:
         """Give back a run this process claimed but did not finish (it was interrupted)."""
@@ -303,13 +307,22 @@ class RunStore:
                     drop(folder)
                     removed["orphans"].append(str(folder.relative_to(self.path)))
         for entry in sorted(self.tmp_dir.iterdir()):
-            parts = entry.name.split(".")
-            # <id>.<host>.<pid>.<start>.<rand>: hosts may contain dots, so read from both ends.
-            if parts[0] == "trash" or (len(parts) >= 5 and not owner_alive(
-                    ".".join(parts[1:-3]), int(parts[-3]) if parts[-3].isdigit() else None, parts[-2])):
+            if _stale_temp(entry.name):
                 drop(entry)
                 removed["temp"].append(entry.name)
         return removed
+
+
+def _stale_temp(name: str) -> bool:
+    """Whether a ``tmp`` entry belongs to no live process (a parked old folder, or a dead owner's run)."""
+    parts = name.split(".")
+    if parts[0] == "trash":
+        return True
+    if len(parts) < 5:
+        return False
+    # <id>.<host>.<pid>.<start>.<rand>: hosts may contain dots, so read from both ends.
+    pid = int(parts[-3]) if parts[-3].isdigit() else None
+    return not owner_alive(".".join(parts[1:-3]), pid, parts[-2])
 
 
 def _decode(row: sqlite3.Row) -> dict:

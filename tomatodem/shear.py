@@ -12,6 +12,7 @@ import os
 import tempfile
 from pathlib import Path
 
+from .effects import apply_physical
 from .features import features as history_features
 from .runner.request import RunRequest
 from .solvers import backend
@@ -72,6 +73,9 @@ def blowup_limits(case) -> dict[str, float]:
 
 def shear_request(case, solver: str, specimen, label: dict | None = None, bonded: bool = True,
                   timeout_s: float = DEFAULT_TIMEOUT_S) -> RunRequest:
+    # Physical effects ([effects.*]) change the case and specimen here, before either solver's
+    # deck is written, so both solvers get them; measurement effects never reach a deck.
+    case, specimen = apply_physical(case, specimen)
     template, profile = backend(solver)
     with tempfile.TemporaryDirectory(prefix="tomatodem-deck-") as tmp:
         names = template.write(case, specimen, Path(tmp), bonded=bonded)

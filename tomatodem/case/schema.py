@@ -182,5 +182,5 @@ SCHEMA: dict[str, dict] = {
     },
 }
 
-# Each effect is a named table of its own parameters; the diagnosis issue fills this catalog.
-EFFECTS: dict[str, dict] = {}
+# Each effect is a named table of its own parameters: the catalog is tomatodem.effects.EFFECTS
+# (imported by the validator, so this module stays free of an import cycle).

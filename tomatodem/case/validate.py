@@ -7,7 +7,7 @@ refused too: a misspelt field silently falling back to a default is how calibrat
 from __future__ import annotations
 
 from ..errors import CaseError
-from .schema import BOND_TYPE_FIELDS, EFFECTS, LAYER_FIELDS, LAYER_ORDER, MODEL_LAYERS, SCHEMA
+from .schema import BOND_TYPE_FIELDS, LAYER_FIELDS, LAYER_ORDER, MODEL_LAYERS, SCHEMA
 
 # Relative tolerance for "the outermost layer ends at the stem surface".
 _SURFACE_RTOL = 1e-9
@@ -97,6 +97,9 @@ def _bonds(layer_names: tuple[str, ...], doc) -> dict:
 
 
 def _effects(doc) -> dict:
+    # Imported here: the catalog uses this package's rule classes, a module-level import is a cycle.
+    from ..effects import EFFECTS
+
     doc = _table("effects", doc)
     out = {}
     for name, params in doc.items():

@@ -17,6 +17,8 @@ _COMMANDS = [
     ("deck", "deck"),
     ("shear", "shear"),
     ("runs", "runs"),
+    ("synth", "synth"),
+    ("diagnose", "diagnose"),
     ("calibrate", "calibrate"),
     ("check", "check"),
 ]

@@ -4,7 +4,8 @@ import click
 
 from ..case import builtin_names, load_case
 from ..case.factors import FACTORS
-from ..case.schema import BOND_TYPE_FIELDS, EFFECTS, LAYER_FIELDS, SCHEMA
+from ..case.schema import BOND_TYPE_FIELDS, LAYER_FIELDS, SCHEMA
+from ..effects import EFFECTS
 from ._output import emit, json_option
 
 

@@ -1,0 +1,93 @@
+"""The diagnosis numerics against independent computations."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tomatodem.diagnosis import stats
+from tomatodem.diagnosis.measured import curve_from_table, peaks_from_table
+from tomatodem.errors import CaseError
+
+
+def ar1(n, rho, seed=0):
+    rng = np.random.default_rng(seed)
+    e = rng.normal(size=n)
+    x = np.empty(n)
+    x[0] = e[0]
+    for i in range(1, n):
+        x[i] = rho * x[i - 1] + math.sqrt(1 - rho**2) * e[i]
+    return x
+
+
+def test_lag1_autocorrelation_matches_corrcoef_and_ar1():
+    x = ar1(20000, 0.8)
+    assert stats.lag1_autocorrelation(x) == pytest.approx(np.corrcoef(x[1:], x[:-1])[0, 1], abs=1e-3)
+    assert stats.lag1_autocorrelation(x) == pytest.approx(0.8, abs=0.02)
+
+
+def test_effective_n_is_the_variance_ratio_of_the_mean():
+    # For AR(1), var(mean) ~ sigma^2 / n_eff: check on many independent series.
+    n, rho = 400, 0.7
+    means = np.array([ar1(n, rho, seed=s).mean() for s in range(400)])
+    expected = n * (1 - rho) / (1 + rho)
+    assert 1.0 / means.var() == pytest.approx(expected, rel=0.2)
+    assert stats.effective_n(ar1(n, rho)) == pytest.approx(expected, rel=0.25)
+    assert stats.effective_n(-ar1(n, 0.0)) <= n
+
+
+def test_bic_difference_penalises_a_useless_parameter():
+    assert stats.delta_bic_curve(1.0, 1.0, 100.0, 1) == pytest.approx(math.log(100.0))
+    assert stats.delta_bic_curve(0.5, 1.0, 100.0, 1) == pytest.approx(100 * math.log(0.5) + math.log(100.0))
+    assert stats.delta_bic_known(2.0, 10.0, 4, 1) == pytest.approx(-8.0 + math.log(4))
+
+
+def test_noise_sd_ignores_a_smooth_signal():
+    t = np.linspace(0, 3, 1500)
+    rng = np.random.default_rng(1)
+    y = 5 * np.sin(2 * t) + 3 * t + rng.normal(0, 0.05, t.size)
+    assert stats.noise_sd(y) == pytest.approx(0.05, rel=0.08)
+
+
+def test_interleaved_blocks_partition_contiguously():
+    mask = stats.interleaved_blocks(100, 10)
+    assert mask.sum() == 50
+    assert mask[:10].all() and not mask[10:20].any() and mask[90:].sum() == 0
+    assert np.count_nonzero(np.diff(mask.astype(int))) == 9
+
+
+def test_quadratic_vertex_of_a_parabola_and_at_the_ends():
+    x = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
+    assert stats.quadratic_vertex(x, (x - 2.3) ** 2) == pytest.approx(2.3)
+    assert stats.quadratic_vertex(x, (x - 0.4) ** 2 + 1) == pytest.approx(0.4)
+    # minimum beyond the grid: stays inside the bracket
+    assert stats.quadratic_vertex(x, (x - 9.0) ** 2) == pytest.approx(4.0)
+    # parabola opening downwards: the lowest point
+    assert stats.quadratic_vertex(x, -((x - 2.0) ** 2)) in (0.0, 4.0)
+
+
+def test_grid_then_refine_finds_a_narrow_minimum_among_shallow_ones():
+    def loss(v):
+        return 1.0 - math.exp(-((v - 0.337) / 0.01) ** 2) + 0.05 * math.sin(40 * v) ** 2
+    assert stats.grid_then_refine(loss, -2.0, 2.0, log=False) == pytest.approx(0.337, abs=2e-3)
+    assert stats.grid_then_refine(lambda v: (math.log(v) - math.log(3e4)) ** 2, 1e2, 1e8, log=True) == pytest.approx(3e4, rel=1e-4)
+
+
+def test_measured_curve_from_displacement_and_refusals():
+    df = pd.DataFrame({"displacement_m": np.linspace(0, 2e-3, 20), "force_N": np.ones(20)})
+    m = curve_from_table(df, speed_m_s=2e-3)
+    assert m.kind == "curve" and m.time_s[-1] == pytest.approx(1.0)
+    with pytest.raises(CaseError):
+        curve_from_table(df.drop(columns="force_N"), 2e-3)
+    with pytest.raises(CaseError):
+        curve_from_table(df.iloc[::-1], 2e-3)
+
+
+def test_peaks_file_maps_first_and_second_peak():
+    df = pd.DataFrame({"peak": ["first", "second"], "force_N": [20.8, 28.9], "time_s": [2.63, 3.93]})
+    m = peaks_from_table(df)
+    assert m.peaks == {"first_peak_force_N": 20.8, "first_peak_time_s": 2.63,
+                       "max_force_N": 28.9, "max_force_time_s": 3.93}
+    with pytest.raises(CaseError):
+        peaks_from_table(df.iloc[:1])

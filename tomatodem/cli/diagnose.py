@@ -1,0 +1,68 @@
+"""`tomatodem diagnose`: which missing effect explains the residual against measured data."""
+
+import json
+from pathlib import Path
+
+import click
+
+from ..case import load_case
+from ..diagnosis import report
+from ..diagnosis.core import GRID_POINTS, Simulator, diagnose as run_diagnosis
+from ..diagnosis.measured import load_measured
+from ..effects import EFFECTS_CATALOG
+from ..errors import CaseError
+from ..shear import default_store
+from ..solvers import SOLVERS
+from ..jsonsafe import plain
+from ._output import emit, json_option
+
+
+def _positive(field, value):
+    if not value > 0:
+        raise CaseError(field, f"expected a number > 0, got {value!r}")
+    return value
+
+
+@click.command()
+@click.option("--case", "case_name", required=True, help="The calibrated case (built-in name or TOML file).")
+@click.option("--measured", "measured_path", required=True, type=click.Path(dir_okay=False, path_type=Path),
+              help="Curve CSV (time_s or displacement_m, force_N) or peaks CSV (peak, force_N, time_s).")
+@click.option("--solver", type=click.Choice(SOLVERS), default="liggghts", show_default=True)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Folder for report.md, PNGs, diagnosis.json and diagnosed-case.toml (default: ./diagnosis-<case>).")
+@click.option("--candidate", "candidates", multiple=True, type=click.Choice(list(EFFECTS_CATALOG)),
+              help="Only these candidate effects (repeatable; default: every effect the case does not declare).")
+@click.option("--grid-points", type=click.IntRange(3, 9), default=GRID_POINTS, show_default=True,
+              help="Solver runs per physical effect before the vertex run.")
+@click.option("--peak-force-sd", "force_sd_N", type=float, default=1.0, show_default=True,
+              help="Peaks data: uncertainty of a measured peak force (N).")
+@click.option("--peak-time-sd", "time_sd_s", type=float, default=0.1, show_default=True,
+              help="Peaks data: uncertainty of a measured peak time (s).")
+@click.option("--jobs", type=click.IntRange(1, 1024), default=None, help="Solver processes at a time (default: cores).")
+@click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Run store (default: $TOMATODEM_STORE or ./runs).")
+@click.option("--no-progress", is_flag=True)
+@json_option
+def diagnose(case_name, measured_path, solver, out, candidates, grid_points, force_sd_N, time_sd_s, jobs, store,
+             no_progress, as_json):
+    """Fit each missing effect to MEASURED, keep the one that beats the noise, report before/after."""
+    case = load_case(case_name)
+    _positive("peak-force-sd", force_sd_N)
+    _positive("peak-time-sd", time_sd_s)
+    measured = load_measured(measured_path, case.test.speed_m_s)
+    out = out or Path(f"diagnosis-{case.meta.name}")
+    sim = Simulator(store or default_store(), solver, jobs=jobs, progress=not no_progress)
+    d = run_diagnosis(case, measured, sim, candidates=list(candidates) or None, force_sd_N=force_sd_N,
+                      time_sd_s=time_sd_s, grid_points=grid_points)
+    s = report.write(d, out, case.meta.name, measured.source)
+    (out / "diagnosis.json").write_text(_json(s))
+    rows = [f"  {r['rank']}. {r['effect']:<15} {r['parameter']} = {r['value']:<11.4g} dBIC {r['delta_bic']:+9.1f}  "
+            f"{'accepted' if r['accepted'] else 'refused'}" for r in s["ranking"]]
+    text = "\n".join([f"verdict: {s['verdict']}",
+                      f"error: {s['error_before']:.4g} -> {s['error_after']:.4g} {s['error_unit']}"] + rows
+                     + [f"report: {out / 'report.md'}"])
+    emit(s, as_json, text=text)
+
+
+def _json(s: dict) -> str:
+    return json.dumps(plain(s), indent=1) + "\n"

@@ -1,0 +1,201 @@
+"""The diagnosis as files: a summary dict (the --json document), a Markdown report, PNGs, and the
+diagnosed case TOML when an effect was added."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..effects import EFFECTS_CATALOG, MEASUREMENT, sample  # noqa: E402
+from . import stats  # noqa: E402
+from .targets import COMPARED_FEATURES  # noqa: E402
+
+RECALIBRATION = {
+    MEASUREMENT: "its parameter refitted on all the data. The calibrated bond parameters stay: a "
+                 "measurement effect moves times, not forces, and the paper's calibration targets a force, "
+                 "so re-running the campaign would return the same optimum.",
+    "physical": "its parameter refitted on all the data with one more solver run at the parabola vertex. "
+                "A physical effect changes forces too, so the bond parameters calibrated without it are "
+                "now biased: run the calibration campaign again on the diagnosed case "
+                "(it declares the effect) to recalibrate them.",
+}
+
+
+def feature_errors(target, before, after) -> list[dict]:
+    names = [n for n in COMPARED_FEATURES if n in target.measured_features]
+    fb, fa = target.features(before), target.features(after)
+    rows = []
+    for n in names:
+        m = target.measured_features[n]
+        rows.append({"feature": n, "measured": m, "before": fb[n], "after": fa[n],
+                     "abs_error_before": abs(fb[n] - m), "abs_error_after": abs(fa[n] - m)})
+    return rows
+
+
+def summary(d, case_name: str, measured_source: str) -> dict:
+    t = d.target
+    ranking = []
+    for rank, c in enumerate(d.candidates, 1):
+        e = EFFECTS_CATALOG[c.name]
+        ranking.append({"rank": rank, "effect": c.name, "kind": c.kind, "parameter": c.parameter, "value": c.value,
+                        "accepted": c.accepted, "reason": c.reason, **c.judged,
+                        "runs": [{"value": v, "fit_loss": lf, "all_loss": la} for v, lf, la in c.tried],
+                        "signature": e.signature})
+    w = d.winner
+    return {
+        "case": case_name, "measured": measured_source, "measured_kind": t.kind,
+        "split": ("fit on the even of 10 interleaved time blocks, judged on the odd ones" if t.kind == "curve"
+                  else "fit on the first peak (force, time), judged on the held-out second peak"),
+        "noise_sd_N": t.noise_sd_N,
+        "rule": (f"added only if BIC (n_eff from lag-1 autocorrelation) falls by more than {-stats.DELTA_BIC_STRONG:g} "
+                 f"and the held-out error falls by more than {stats.NOISE_SIGMAS:g} standard deviations of the "
+                 "noise's own scatter of it"),
+        "verdict": (f"{w.name}: {w.parameter} = {d.final_value:.6g}" if w else "no effect needed"),
+        "winner": None if w is None else {"effect": w.name, "kind": w.kind, "parameter": w.parameter,
+                                          "value_fit_part": w.value, "value_all_data": d.final_value,
+                                          "recalibration": RECALIBRATION[MEASUREMENT if w.kind == MEASUREMENT else "physical"]},
+        "error_before": t.rmse(d.baseline), "error_after": t.rmse(d.final_prediction),
+        "error_unit": "N (whole-curve RMSE)" if t.kind == "curve" else "sd (RMS of standardised peak residuals)",
+        "features": feature_errors(t, d.baseline, d.final_prediction),
+        "ranking": ranking, "runs": d.runs, "fresh_runs": d.fresh_runs,
+    }
+
+
+def _measured_peaks(t) -> list[tuple[float, float]]:
+    f = t.measured_features
+    return [(f["first_peak_time_s"], f["first_peak_force_N"]), (f["max_force_time_s"], f["max_force_N"])]
+
+
+def _finish(fig, ax, path: Path, ylabel: str) -> None:
+    ax.set_xlabel("time in the physical test (s)")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_curves(d, path: Path) -> None:
+    """Measured data, the model before and the model with the added effect."""
+    fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=110)
+    t = d.target
+    if t.kind == "curve":
+        ax.plot(t.time_s, t.force_N, color="0.6", lw=0.6, label="measured")
+    else:
+        ax.plot(*zip(*_measured_peaks(t)), "k*", ms=11, label="measured peaks")
+    ax.plot(*d.baseline_curve, lw=1.0, label="model before")
+    if d.winner is not None:
+        ax.plot(*d.final_curve, lw=1.0, label=f"model + {d.winner.name}")
+    _finish(fig, ax, path, "blade force (N)")
+
+
+def plot_residual(d, path: Path) -> None:
+    """Curve: measured minus model, before and after. Peaks: the standardised peak residuals."""
+    t = d.target
+    fig, ax = plt.subplots(figsize=(7.5, 3.6), dpi=110)
+    if t.kind == "curve":
+        held = np.where(t.parts["held_out"], t.residual(d.baseline), np.nan)
+        ax.plot(t.time_s, t.residual(d.baseline), lw=0.7, label="before (fitting blocks)")
+        ax.plot(t.time_s, held, lw=0.7, label="before (held-out blocks)")
+        if d.winner is not None:
+            ax.plot(t.time_s, t.residual(d.final_prediction), lw=0.7, label=f"after (+ {d.winner.name})")
+        ax.axhspan(-t.noise_sd_N, t.noise_sd_N, color="0.85", label="+- noise SD")
+        _finish(fig, ax, path, "measured - model force (N)")
+        return
+    names = t.parts["all"]
+    x = np.arange(len(names))
+    ax.bar(x - 0.2, t.z(d.baseline, "all"), 0.4, label="before")
+    ax.bar(x + 0.2, t.z(d.final_prediction, "all"), 0.4, label="after")
+    ax.set_xticks(x, names, fontsize=7)
+    ax.set_ylabel("(measured - model) / uncertainty")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_signatures(d, path: Path) -> None:
+    """Each candidate's signature: what it changes in the model curve (fitted value minus
+    baseline), drawn over the residual it has to explain."""
+    n = len(d.candidates)
+    cols = 2
+    rows = max(1, (n + 1) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(9, 2.3 * rows), dpi=100, squeeze=False, sharex=True)
+    t = d.target
+    grid = np.linspace(0.0, d.baseline_curve[0][-1], 600)
+    base = sample(*d.baseline_curve, grid)
+    for ax, c in zip(axes.flat, d.candidates):
+        if t.kind == "curve":
+            ax.plot(t.time_s, t.residual(d.baseline), color="0.75", lw=0.5, label="residual before")
+        ax.plot(grid, sample(*c.curve, grid) - base, lw=0.9, label=f"{c.parameter} = {c.value:.3g}")
+        ax.set_title(f"{c.name} ({'accepted' if c.accepted else 'refused'}, dBIC {c.judged['delta_bic']:.0f})", fontsize=8)
+        ax.legend(fontsize=6)
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.supxlabel("time in the physical test (s)", fontsize=8)
+    fig.supylabel("change of force (N)", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _fmt(v) -> str:
+    return "n/a" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.4g}"
+
+
+def markdown(s: dict) -> str:
+    lines = [f"# Diagnosis of {s['case']} against {s['measured']}", "",
+             f"**Verdict: {s['verdict']}.**", "",
+             f"- measured data: {s['measured_kind']}; split: {s['split']}",
+             f"- noise SD: {s['noise_sd_N']:.4g} N" + (" (stated uncertainty of a peak force)" if s["measured_kind"] == "peaks" else
+                                                       " (from the measured curve's second differences)"),
+             f"- rule: {s['rule']}",
+             f"- solver runs: {s['runs']} requested, {s['fresh_runs']} run fresh, the rest served from the store", "",
+             "## Error before and after", "",
+             f"Whole data: {_fmt(s['error_before'])} -> {_fmt(s['error_after'])} {s['error_unit']}.", "",
+             "| feature | measured | before | after | abs. error before | abs. error after |",
+             "|---|---|---|---|---|---|"]
+    for r in s["features"]:
+        lines.append(f"| {r['feature']} | {_fmt(r['measured'])} | {_fmt(r['before'])} | {_fmt(r['after'])} | "
+                     f"{_fmt(r['abs_error_before'])} | {_fmt(r['abs_error_after'])} |")
+    if s["winner"]:
+        w = s["winner"]
+        lines += ["", "## Added effect and recalibration", "",
+                  f"`[effects.{w['effect']}] {w['parameter']} = {w['value_all_data']:.6g}` "
+                  f"(fitting part alone: {w['value_fit_part']:.6g}); written to `diagnosed-case.toml`.", "",
+                  f"Recalibration ({w['kind']} effect): {w['recalibration']}"]
+    lines += ["", "## Candidates, ranked by BIC", "",
+              "| rank | effect | kind | fitted | held-out error | dBIC | n_eff | verdict |", "|---|---|---|---|---|---|---|---|"]
+    for r in s["ranking"]:
+        lines.append(f"| {r['rank']} | {r['effect']} | {r['kind']} | {r['parameter']} = {r['value']:.4g} | "
+                     f"{r['held_out_error']:.4g} {r['error_unit']} | {r['delta_bic']:+.1f} | {r['n_eff']:.0f} | "
+                     f"{'**accepted**' if r['accepted'] else 'refused'}: {r['reason']} |")
+    lines += ["", "Signatures (what each effect does to a force curve):", ""]
+    lines += [f"- **{r['effect']}**: {r['signature']}" for r in s["ranking"]]
+    lines += ["", "![curves](curves.png)", "", "![residual](residual.png)", "", "![signatures](signatures.png)", ""]
+    return "\n".join(lines)
+
+
+def write(d, out: Path, case_name: str, measured_source: str) -> dict:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    s = summary(d, case_name, measured_source)
+    plot_curves(d, out / "curves.png")
+    plot_residual(d, out / "residual.png")
+    plot_signatures(d, out / "signatures.png")
+    files = {"report": out / "report.md", "curves_png": out / "curves.png", "residual_png": out / "residual.png",
+             "signatures_png": out / "signatures.png"}
+    if d.diagnosed_case is not None:
+        files["diagnosed_case"] = out / "diagnosed-case.toml"
+        files["diagnosed_case"].write_text(d.diagnosed_case.to_toml())
+    (out / "report.md").write_text(markdown(s))
+    s["files"] = {k: str(v) for k, v in files.items()}
+    return s

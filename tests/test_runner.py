@@ -232,3 +232,18 @@ def test_progress_rewrites_one_line_on_a_terminal_and_estimates_from_the_run_rat
     # The shorter last line is padded over the longer first one, then ended once.
     assert last.rstrip() == "runs: 9/10 done, 1 failed, 0 running, 0 remaining, ETA 0:00"
     assert last.endswith(" \n") and len(last) == len(first) + 1
+
+
+def test_a_solver_that_cannot_start_fails_the_run_and_is_retried_next_time(tmp_path):
+    from test_runner_deck import LiggghtsProfile
+
+    class Missing(LiggghtsProfile):
+        def argv(self, directory):
+            return ["/nonexistent/liggghts", "-in", "deck.lmp"]
+
+    req = settle_request()
+    missing = type(req)(req.files, req.template, Missing())
+    [res] = run_all(tmp_path / "store", [missing], jobs=1, progress=False, allow_failed=True)
+    assert res.failure == "launch" and "could not start /nonexistent/liggghts" in res.reason
+    [again] = run_all(tmp_path / "store", [req], jobs=1, progress=False)
+    assert again.ok and not again.from_store

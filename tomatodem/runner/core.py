@@ -39,7 +39,7 @@ class RunResult:
     features: dict | None
     reason: str | None          # why it failed; None when done
     from_store: bool            # answered without starting a solver process in this call
-    failure: str | None = None  # crash / timeout / blowup / read / features / worker
+    failure: str | None = None  # crash / timeout / blowup / read / features / worker / launch
     label: dict = field(default_factory=dict)
 
     @property
@@ -108,8 +108,8 @@ def judge(request: RunRequest, folder: Path, marker: dict,
     ended = marker.get("ended")
     if ended == "timeout":
         return "failed", "timeout", f"timed out after {marker['wall_s']:.1f} s (timeout_s={marker['timeout_s']:g})", None
-    if ended == "worker":
-        return "failed", "worker", marker.get("error") or "the worker running it was lost", None
+    if ended in ("worker", "launch"):
+        return "failed", ended, marker["error"], None
     if marker.get("exit_code") != 0:
         tries = marker.get("attempts", 1)
         return ("failed", "crash",

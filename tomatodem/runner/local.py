@@ -171,7 +171,9 @@ def run_deck(files: dict[str, bytes], profile, directory: Path, timeout_s: float
 
     A crash (non-zero exit or a fatal signal) is retried once from a clean folder, because
     a solver killed by the machine (OOM, a node going down) is worth one more try and a real
-    deck error costs only a second failure. A timeout is not retried.
+    deck error costs only a second failure. A timeout is not retried; ``timeout_s`` bounds
+    both attempts together. A solver that cannot be started at all (missing executable) ends
+    as ``"launch"``.
     """
     directory = Path(directory)
     cancel = cancel or threading.Event()
@@ -183,7 +185,12 @@ def run_deck(files: dict[str, bytes], profile, directory: Path, timeout_s: float
         _clear(directory)
         _write_deck(files, directory)
         attempts += 1
-        code, how, cpu = _launch_once(profile, directory, env, timeout_s, cancel)
+        try:
+            code, how, cpu = _launch_once(profile, directory, env, timeout_s - (time.monotonic() - t0), cancel)
+        except OSError as exc:
+            code, how, cpu = None, "launch", 0.0
+            first_error = f"could not start {profile.argv(directory)[0]}: {exc}"
+            break
         cpu_s += cpu
         if how == "exited" and code != 0 and attempts == 1 and not cancel.is_set():
             first_error = f"exit code {code}: {_error_line(log_tail(directory, files))}"
@@ -206,9 +213,9 @@ def run_deck(files: dict[str, bytes], profile, directory: Path, timeout_s: float
         "workdir": str(directory),
         "argv": [str(a) for a in profile.argv(directory)],
         "log_tail": tail,
-        "error": None if code == 0 else _error_line(tail),
+        "error": None if code == 0 else first_error if how == "launch" else _error_line(tail),
     }
-    if first_error:
+    if first_error and how != "launch":
         marker["first_error"] = first_error
     return marker
 

@@ -211,13 +211,14 @@ class RunStore:
                 return "wait"
             # A complete folder answers the request -- also when its row still says running or
             # pending (the owner died after committing the folder, before recording it) -- unless
-            # running again could end differently: a timeout given more time, a lost worker.
+            # running again could end differently: a timeout given more time, a lost worker, a
+            # solver that could not be started (it may be installed now).
             # The folder's own record decides, not the row, which a rerun's claim has rewritten.
             if marker is not None:
                 if marker.get("ended") == "timeout":
                     rerun = request.timeout_s > marker.get("timeout_s", 0.0)
                 else:
-                    rerun = marker.get("ended") == "worker"
+                    rerun = marker.get("ended") in ("worker", "launch")
                 if not (rerun or (rerun_failed and row["status"] == "failed")):
                     return "stored"
             self._db.execute(

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-import time
 from pathlib import Path
 
 import pandas as pd
@@ -99,10 +98,10 @@ def test_timeout_kills_the_solver_and_a_longer_timeout_reruns_it(tmp_path):
     store = RunStore(tmp_path / "store")
     # ~40 s of solver work against a 1 s limit.
     slow = settle_request(counter=str(counter), timeout_s=1.0, n_side=9, steps=500_000, every=10_000)
-    t0 = time.monotonic()
     [res] = run_all(store, [slow], jobs=1, progress=False, allow_failed=True)
-    assert time.monotonic() - t0 < 5.0
     assert res.status == "failed" and res.failure == "timeout" and "timeout_s=1" in res.reason
+    # Cut short: of the 50 samples a full run prints, the killed solver got to a few at most.
+    assert len((res.folder / "hist.txt").read_text().splitlines()) < 10
     assert launches(counter) == 1  # a timeout is not retried
     assert processes_under(store.path) == []
     assert store.get(res.run_id)["failure"] == "timeout"

@@ -23,3 +23,11 @@ def test_a_scaled_curve_changes_by_its_scale():
     x = np.linspace(0, 8e-3, 2000)
     bump = np.exp(-0.5 * ((x - 4e-3) / 1e-3) ** 2)
     assert c["rms_change_pct"] == pytest.approx(5.0 * np.sqrt(np.mean(bump**2)), rel=2e-3)
+
+
+def test_the_change_can_stop_at_a_travel():
+    early = curve()
+    late = curve()
+    late.loc[late["displacement_m"] > 6e-3, "force_N"] += 50.0
+    assert curve_change(early, late, end_m=5.5e-3)["rms_change_pct"] == pytest.approx(0.0, abs=1e-9)
+    assert curve_change(early, late)["rms_change_pct"] > 10

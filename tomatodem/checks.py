@@ -20,10 +20,12 @@ def smoothed_on(x_grid, displacement_m, force_N, smooth_m: float = SMOOTH_M) -> 
     return np.interp(x_grid, x, moving_average(f, window))
 
 
-def curve_change(reference_table, other_table, smooth_m: float = SMOOTH_M) -> dict:
+def curve_change(reference_table, other_table, smooth_m: float = SMOOTH_M, end_m: float | None = None) -> dict:
     """RMS and peak difference of two force-displacement curves, relative to the reference's
-    largest (smoothed) force, over the travel both cover."""
+    largest (smoothed) force, over the travel both cover (or up to ``end_m``)."""
     end = min(reference_table["displacement_m"].max(), other_table["displacement_m"].max())
+    if end_m is not None:
+        end = min(end, end_m)
     grid = np.linspace(0.0, end, 2000)
     a = smoothed_on(grid, reference_table["displacement_m"], reference_table["force_N"], smooth_m)
     b = smoothed_on(grid, other_table["displacement_m"], other_table["force_N"], smooth_m)

@@ -53,13 +53,19 @@ def speedup(case_name, solver, store, jobs, no_progress, as_json):
     half = case.with_values({"fidelity.speedup": max(case.fidelity.speedup / 2, 1.0)})
     (fast, slow), _ = _histories([(case, None), (half, None)], solver, store or default_store(), jobs, not no_progress)
     change = curve_change(slow, fast)
+    # Where the blade edge reaches the anvil top the last fibres are pinched against the slot
+    # edges; reported apart because that phase is where packing details, not speed, show.
+    anvil = case.stem.diameter_m + case.test.initial_gap_m
+    before = curve_change(slow, fast, end_m=anvil)
     ok = abs(change["rms_change_pct"]) <= SPEEDUP_TOLERANCE_PCT and abs(change["peak_change_pct"]) <= SPEEDUP_TOLERANCE_PCT
     result = {"case": case.meta.name, "speedup": case.fidelity.speedup, "half_speedup": half.fidelity.speedup,
-              **change, "tolerance_pct": SPEEDUP_TOLERANCE_PCT, "within_tolerance": ok}
+              **change, "before_anvil": {"end_m": anvil, **before},
+              "tolerance_pct": SPEEDUP_TOLERANCE_PCT, "within_tolerance": ok}
     emit(result, as_json, text=(
         f"speed-up {case.fidelity.speedup:g} against {half.fidelity.speedup:g}: curve RMS change "
         f"{change['rms_change_pct']:.2f} %, peak change {change['peak_change_pct']:+.2f} % "
-        f"({'within' if ok else 'OUTSIDE'} {SPEEDUP_TOLERANCE_PCT:g} %)"))
+        f"({'within' if ok else 'OUTSIDE'} {SPEEDUP_TOLERANCE_PCT:g} %); until the blade reaches the anvil "
+        f"({1e3 * anvil:.2f} mm): RMS {before['rms_change_pct']:.2f} %, peak {before['peak_change_pct']:+.2f} %"))
 
 
 @check.command()

@@ -38,6 +38,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
 #include <string>
@@ -57,47 +58,35 @@ namespace {
 
 const char *const BOND_FILE_MAGIC = "# tomatodem bonds v1";
 
-inline double dot(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+typedef FixBondTomatodem::Vec3 Vec3;
 
-inline void cross(const double *a, const double *b, double *out) {
-  out[0] = a[1] * b[2] - a[2] * b[1];
-  out[1] = a[2] * b[0] - a[0] * b[2];
-  out[2] = a[0] * b[1] - a[1] * b[0];
+inline Vec3 operator+(const Vec3 &a, const Vec3 &b) { Vec3 r = {a.x + b.x, a.y + b.y, a.z + b.z}; return r; }
+inline Vec3 operator-(const Vec3 &a, const Vec3 &b) { Vec3 r = {a.x - b.x, a.y - b.y, a.z - b.z}; return r; }
+inline Vec3 operator*(double s, const Vec3 &a) { Vec3 r = {s * a.x, s * a.y, s * a.z}; return r; }
+inline double dot(const Vec3 &a, const Vec3 &b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline Vec3 cross(const Vec3 &a, const Vec3 &b) {
+  Vec3 r = {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+  return r;
 }
+inline Vec3 load(const double *p) { Vec3 r = {p[0], p[1], p[2]}; return r; }
+inline void add_to(double *p, const Vec3 &a) { p[0] += a.x; p[1] += a.y; p[2] += a.z; }
+inline void subtract_from(double *p, const Vec3 &a) { p[0] -= a.x; p[1] -= a.y; p[2] -= a.z; }
 
-// Turns vectors perpendicular to the bond with the bond over one step: the rotation that
-// carries unit vector n0 onto unit vector n1 about n0 x n1 (Rodrigues, written with the
-// unnormalised axis so no division by sin), then a turn by phi about n1 as a Cayley
-// rotation, which is exactly orthogonal and needs no libm (sin/cos differ in the last bit
-// between libm's CPU-dependent variants); its angle 2 atan(phi/2) differs from phi by
-// phi^3/12, 1e-10 relative at phi = 1e-3 rad per step.
-class BondTurn {
- public:
-  BondTurn(const double *n0, const double *n1, double phi) : n_(n1) {
-    cross(n0, n1, k_);
-    c_ = dot(n0, n1);
-    inv_1pc_ = 1.0 / (1.0 + c_);
-    const double t = 0.5 * phi, scale = 1.0 / (1.0 + t * t);
-    cayley_c_ = (1.0 - t * t) * scale;
-    cayley_s_ = 2.0 * t * scale;
-  }
-
-  void apply(double *v) const {
-    double kv[3], r[3], nr[3];
-    cross(k_, v, kv);
-    const double kdotv = dot(k_, v) * inv_1pc_;
-    for (int d = 0; d < 3; d++) r[d] = v[d] * c_ + kv[d] + k_[d] * kdotv;
-    // Round-off must not leave a component along the bond.
-    const double rn = dot(r, n_);
-    for (int d = 0; d < 3; d++) r[d] -= rn * n_[d];
-    cross(n_, r, nr);
-    for (int d = 0; d < 3; d++) v[d] = cayley_c_ * r[d] + cayley_s_ * nr[d];
-  }
-
- private:
-  const double *n_;
-  double k_[3], c_, inv_1pc_, cayley_c_, cayley_s_;
-};
+// Turns v (perpendicular to the bond) with the bond over one step. First the rotation
+// that carries unit vector n0 onto unit vector n1 about n0 x n1: for v perpendicular to n0
+// it is exactly v - (v.n1)/(1 + n0.n1) (n0 + n1) (two reflections, through the plane
+// normal to n0 + n1 and then the plane normal to n1), which needs neither the axis nor a
+// sine and is a third of the work of Rodrigues' form. Then a turn about n1 with the Cayley
+// coefficients cay_c, cay_s of the angle phi (see apply), which is exactly orthogonal and
+// needs no libm: sin/cos differ in the last bit between libm's CPU-dependent variants. Its
+// angle 2 atan(phi/2) differs from phi by phi^3/12, 1e-10 relative at phi = 1e-3 rad per step.
+inline Vec3 turned_with_bond(const Vec3 &v, const Vec3 &n0_plus_n1, const Vec3 &n1, double inv_1pc,
+                             double cay_c, double cay_s) {
+  Vec3 r = v - (dot(v, n1) * inv_1pc) * n0_plus_n1;
+  // Round-off must not leave a component along the bond.
+  r = r - dot(r, n1) * n1;
+  return cay_c * r + cay_s * cross(n1, r);
+}
 
 bool parse_double(const std::string &s, double &out) {
   const char *p = s.c_str();
@@ -118,8 +107,8 @@ bool parse_positive_int(const std::string &s, long &out) {
 }  // namespace
 
 FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
-    : Fix(lmp, narg, arg), criterion_(STRESS), damping_(0.0), separation_(0.0), breaklog_(NULL),
-      nbroken_(0) {
+    : Fix(lmp, narg, arg), placed_(false), criterion_(STRESS), damping_(0.0), separation_(0.0),
+      breaklog_(NULL), nbonds_(0) {
   for (int t = 0; t < MAX_TYPES; t++) nbroken_type_[t] = 0;
 
   if (comm->nprocs > 1)
@@ -184,6 +173,8 @@ void FixBondTomatodem::read_bond_file(const char *path) {
   long declared = -1;
   long lineno = 1;
   std::set<std::pair<int, int> > seen;
+  // (type, k_n, k_s, sigma_max, tau_max, R_b) -> index into params_
+  std::map<std::vector<double>, int> param_index;
   while (std::getline(in, line)) {
     lineno++;
     std::istringstream ss(line);
@@ -223,22 +214,31 @@ void FixBondTomatodem::read_bond_file(const char *path) {
     }
     b.tag[0] = id1;
     b.tag[1] = id2;
-    b.type = type;
-    const double kn = val[0], ks = val[1], rb = val[4];
-    const double area = M_PI * rb * rb, polar = 0.5 * M_PI * rb * rb * rb * rb;
-    b.kn_a = kn * area;
-    b.ks_a = ks * area;
-    b.ks_j = ks * polar;
-    b.kn_j2 = 0.5 * kn * polar;
-    b.sigma_max = val[2];
-    b.tau_max = val[3];
-    b.inv_area = 1.0 / area;
-    b.twist_stress = rb / polar;
-    b.bend_stress = 2.0 * rb / polar;
+    b.local[0] = b.local[1] = -1;
+    const double key[] = {static_cast<double>(type), val[0], val[1], val[2], val[3], val[4]};
+    const std::pair<std::map<std::vector<double>, int>::iterator, bool> slot =
+        param_index.insert(std::make_pair(std::vector<double>(key, key + 6), static_cast<int>(params_.size())));
+    if (slot.second) {
+      const double kn = val[0], ks = val[1], rb = val[4];
+      const double area = M_PI * rb * rb, polar = 0.5 * M_PI * rb * rb * rb * rb;
+      Params p;
+      p.type = type;
+      p.kn_a = kn * area;
+      p.ks_a = ks * area;
+      p.ks_j = ks * polar;
+      p.kn_j2 = 0.5 * kn * polar;
+      p.sigma_max = val[2];
+      p.tau_max = val[3];
+      p.inv_area = 1.0 / area;
+      p.twist_stress = rb / polar;
+      p.bend_stress = 2.0 * rb / polar;
+      params_.push_back(p);
+    }
+    b.param = slot.first->second;
+    // Set from the particles by place_bonds.
+    b.frac_a = b.gap_max = 0.0;
     b.fn = b.mn = 0.0;
-    for (int d = 0; d < 3; d++) b.ft[d] = b.mt[d] = b.n[d] = 0.0;
-    b.placed = false;
-    b.broken = false;
+    b.ft = b.mt = b.n = Vec3();
     bonds_.push_back(b);
   }
   if (declared < 0 || static_cast<long>(bonds_.size()) != declared) {
@@ -246,6 +246,7 @@ void FixBondTomatodem::read_bond_file(const char *path) {
                   declared, static_cast<long>(bonds_.size()));
     error->all(FLERR, msg);
   }
+  nbonds_ = static_cast<int>(bonds_.size());
 }
 
 void FixBondTomatodem::init() {
@@ -266,25 +267,45 @@ int FixBondTomatodem::local_index(int tag) {
 }
 
 // Unit vector from atom i to atom j (nearest image) into n; returns their distance.
-double FixBondTomatodem::bond_axis(int i, int j, double *n) {
+inline double FixBondTomatodem::bond_axis(int i, int j, Vec3 &n) {
   double **x = atom->x;
-  for (int d = 0; d < 3; d++) n[d] = x[j][d] - x[i][d];
-  domain->minimum_image(n);
-  const double len = std::sqrt(dot(n, n));
-  if (!(len > 0.0)) error->all(FLERR, "fix tomatodem/bond: bonded atoms at the same position");
-  const double inv_len = 1.0 / len;
-  for (int d = 0; d < 3; d++) n[d] *= inv_len;
+  double d[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
+  if (domain->xperiodic || domain->yperiodic || domain->zperiodic) domain->minimum_image(d);
+  const Vec3 dv = load(d);
+  const double len2 = dot(dv, dv);
+  if (!(len2 > 0.0)) error->all(FLERR, "fix tomatodem/bond: bonded atoms at the same position");
+  const double len = std::sqrt(len2);
+  n = (1.0 / len) * dv;
   return len;
 }
 
-// Bonds start unstressed in the geometry of the first run, whatever their gap.
+// Bonds start unstressed in the geometry of the first run, whatever their gap. Radii and
+// masses do not change during a run, so what depends on them alone is worked out here once.
 void FixBondTomatodem::place_bonds() {
+  if (placed_) return;
+  double *radius = atom->radius, *rmass = atom->rmass;
+  if (damping_ > 0.0) damping_coeffs_.resize(bonds_.size());
   for (size_t k = 0; k < bonds_.size(); k++) {
     Bond &b = bonds_[k];
-    if (b.placed) continue;
-    bond_axis(local_index(b.tag[0]), local_index(b.tag[1]), b.n);
-    b.placed = true;
+    const int i = b.local[0] = local_index(b.tag[0]), j = b.local[1] = local_index(b.tag[1]);
+    bond_axis(i, j, b.n);
+    const double rsum = radius[i] + radius[j];
+    b.frac_a = radius[i] / rsum;
+    b.gap_max = separation_ > 0.0 ? separation_ * rsum : HUGE_VAL;
+    if (damping_ > 0.0) {
+      const Params &p = params_[b.param];
+      const double meff = rmass[i] * rmass[j] / (rmass[i] + rmass[j]);
+      const double ia = 0.4 * rmass[i] * radius[i] * radius[i];
+      const double ib = 0.4 * rmass[j] * radius[j] * radius[j];
+      const double ieff = ia * ib / (ia + ib);
+      Damping &c = damping_coeffs_[k];
+      c.normal = 2.0 * damping_ * std::sqrt(meff * p.kn_a);
+      c.shear = 2.0 * damping_ * std::sqrt(meff * p.ks_a);
+      c.twist = 2.0 * damping_ * std::sqrt(ieff * p.ks_j);
+      c.bend = 2.0 * damping_ * std::sqrt(ieff * p.kn_j2);
+    }
   }
+  placed_ = true;
 }
 
 void FixBondTomatodem::setup(int) {
@@ -294,125 +315,111 @@ void FixBondTomatodem::setup(int) {
 
 void FixBondTomatodem::post_force(int) { apply(true); }
 
+// One pass over the intact bonds in file order: forces are summed in a fixed order, and a
+// bond that breaks is dropped from the list in the same pass (the rest keep their order).
 void FixBondTomatodem::apply(bool advance) {
   double **x = atom->x, **v = atom->v, **omega = atom->omega;
   double **f = atom->f, **torque = atom->torque;
-  double *radius = atom->radius, *rmass = atom->rmass;
+  const int *tag = atom->tag;
+  const int nlocal = atom->nlocal;
   const double dt = update->dt;
+  const bool stress = criterion_ == STRESS;
+  const bool damped = !damping_coeffs_.empty();
 
+  size_t kept = 0;
   for (size_t k = 0; k < bonds_.size(); k++) {
-    Bond &b = bonds_[k];
-    if (b.broken) continue;
-    const int i = local_index(b.tag[0]), j = local_index(b.tag[1]);
+    // A local copy: the compiler may then keep the state in registers, since no store
+    // through atom->f or atom->torque can alias it.
+    Bond b = bonds_[k];
+    const Params &p = params_[b.param];
+    // Indices change only when atoms are sorted or exchanged; the tag check catches both
+    // (tags are unique among the nlocal atoms) at the cost of two loads.
+    if (b.local[0] >= nlocal || tag[b.local[0]] != b.tag[0]) b.local[0] = local_index(b.tag[0]);
+    if (b.local[1] >= nlocal || tag[b.local[1]] != b.tag[1]) b.local[1] = local_index(b.tag[1]);
+    const int i = b.local[0], j = b.local[1];
 
-    double n[3];
+    Vec3 n;
     const double len = bond_axis(i, j, n);
-    const double la = len * radius[i] / (radius[i] + radius[j]);
-    const double lb = len - la;
-    double arm_a[3], arm_b[3];  // c - x_a, c - x_b
-    for (int d = 0; d < 3; d++) {
-      arm_a[d] = la * n[d];
-      arm_b[d] = -lb * n[d];
-    }
+    const double la = len * b.frac_a, lb = len - la;  // |c - x_a|, |c - x_b|
 
-    double wa_x_arm[3], wb_x_arm[3], vrel[3], wrel[3];
-    cross(omega[i], arm_a, wa_x_arm);
-    cross(omega[j], arm_b, wb_x_arm);
-    for (int d = 0; d < 3; d++) {
-      vrel[d] = (v[j][d] + wb_x_arm[d]) - (v[i][d] + wa_x_arm[d]);
-      wrel[d] = omega[j][d] - omega[i][d];
-    }
+    // Velocity of b relative to a at c: v_b + w_b x (c - x_b) - v_a - w_a x (c - x_a),
+    // with c - x_a = la n and c - x_b = -lb n, i.e. v_b - v_a - (lb w_b + la w_a) x n.
+    const Vec3 wa = load(omega[i]), wb = load(omega[j]);
+    const Vec3 vrel = (load(v[j]) - load(v[i])) - cross(lb * wb + la * wa, n);
+    const Vec3 wrel = wb - wa;
     const double vn = dot(vrel, n), wn = dot(wrel, n);
-    double vt[3], wt[3];
-    for (int d = 0; d < 3; d++) {
-      vt[d] = vrel[d] - vn * n[d];
-      wt[d] = wrel[d] - wn * n[d];
-    }
+    const Vec3 vt = vrel - vn * n, wt = wrel - wn * n;
 
     if (advance) {
-      const BondTurn turn(b.n, n, 0.5 * (dot(omega[i], n) + dot(omega[j], n)) * dt);
-      turn.apply(b.ft);
-      turn.apply(b.mt);
-      for (int d = 0; d < 3; d++) b.n[d] = n[d];
+      // Turn about n by phi = the pair's mean spin about n times dt; t = tan of half the
+      // Cayley angle = phi / 2.
+      const double t = 0.25 * (dot(wa, n) + dot(wb, n)) * dt;
+      const double scale = 1.0 / (1.0 + t * t);
+      const double cay_c = (1.0 - t * t) * scale, cay_s = 2.0 * t * scale;
+      const double inv_1pc = 1.0 / (1.0 + dot(b.n, n));
+      const Vec3 n0_plus_n1 = b.n + n;
+      b.ft = turned_with_bond(b.ft, n0_plus_n1, n, inv_1pc, cay_c, cay_s) - (p.ks_a * dt) * vt;
+      b.mt = turned_with_bond(b.mt, n0_plus_n1, n, inv_1pc, cay_c, cay_s) - (p.kn_j2 * dt) * wt;
+      b.fn -= vn * p.kn_a * dt;
+      b.mn -= wn * p.ks_j * dt;
+      b.n = n;
 
-      b.fn -= vn * b.kn_a * dt;
-      b.mn -= wn * b.ks_j * dt;
-      for (int d = 0; d < 3; d++) {
-        b.ft[d] -= vt[d] * b.ks_a * dt;
-        b.mt[d] -= wt[d] * b.kn_j2 * dt;
+      double sigma = -b.fn * p.inv_area;
+      double tau = std::sqrt(dot(b.ft, b.ft)) * p.inv_area;
+      if (stress) {
+        sigma += std::sqrt(dot(b.mt, b.mt)) * p.bend_stress;
+        tau += std::fabs(b.mn) * p.twist_stress;
       }
-
-      double sigma = -b.fn * b.inv_area;
-      double tau = std::sqrt(dot(b.ft, b.ft)) * b.inv_area;
-      if (criterion_ == STRESS) {
-        sigma += std::sqrt(dot(b.mt, b.mt)) * b.bend_stress;
-        tau += std::fabs(b.mn) * b.twist_stress;
-      }
-      const bool by_sigma = sigma > b.sigma_max, by_tau = tau > b.tau_max;
-      const bool by_gap = separation_ > 0.0 && len > separation_ * (radius[i] + radius[j]);
+      const bool by_sigma = sigma > p.sigma_max, by_tau = tau > p.tau_max;
+      const bool by_gap = len > b.gap_max;
       if (by_sigma || by_tau || by_gap) {
-        b.broken = true;
-        nbroken_++;
-        nbroken_type_[b.type - 1]++;
-        double c[3];
-        for (int d = 0; d < 3; d++) c[d] = x[i][d] + arm_a[d];
-        log_break(b, c, sigma, tau,
+        nbroken_type_[p.type - 1]++;
+        log_break(b, load(x[i]) + la * n, sigma, tau,
                   by_sigma && by_tau ? "sigma+tau" : by_sigma ? "sigma" : by_tau ? "tau" : "separation");
         continue;
       }
     }
 
-    double force[3], moment[3];
-    for (int d = 0; d < 3; d++) {
-      force[d] = b.fn * n[d] + b.ft[d];
-      moment[d] = b.mn * n[d] + b.mt[d];
-    }
-    if (damping_ > 0.0) {
-      const double meff = rmass[i] * rmass[j] / (rmass[i] + rmass[j]);
-      const double ia = 0.4 * rmass[i] * radius[i] * radius[i];
-      const double ib = 0.4 * rmass[j] * radius[j] * radius[j];
-      const double ieff = ia * ib / (ia + ib);
-      const double cn = 2.0 * damping_ * std::sqrt(meff * b.kn_a);
-      const double ct = 2.0 * damping_ * std::sqrt(meff * b.ks_a);
-      const double ctw = 2.0 * damping_ * std::sqrt(ieff * b.ks_j);
-      const double cbe = 2.0 * damping_ * std::sqrt(ieff * b.kn_j2);
-      for (int d = 0; d < 3; d++) {
-        force[d] -= cn * vn * n[d] + ct * vt[d];
-        moment[d] -= ctw * wn * n[d] + cbe * wt[d];
-      }
+    Vec3 force = b.fn * n + b.ft, moment = b.mn * n + b.mt;
+    if (damped) {
+      const Damping &c = damping_coeffs_[k];
+      force = force - (c.normal * vn * n + c.shear * vt);
+      moment = moment - (c.twist * wn * n + c.bend * wt);
+      damping_coeffs_[kept] = c;
     }
 
-    double ta[3], tb[3];
-    cross(arm_a, force, ta);  // torque on a is arm_a x (-force): subtracted below
-    cross(arm_b, force, tb);
-    for (int d = 0; d < 3; d++) {
-      f[j][d] += force[d];
-      f[i][d] -= force[d];
-      torque[j][d] += tb[d] + moment[d];
-      torque[i][d] -= ta[d] + moment[d];
-    }
+    // The force acts at c on both: torque on b is (c - x_b) x force = -lb n x force, on a
+    // it is (c - x_a) x (-force) = -la n x force.
+    const Vec3 n_x_force = cross(n, force);
+    add_to(f[j], force);
+    subtract_from(f[i], force);
+    add_to(torque[j], moment - lb * n_x_force);
+    subtract_from(torque[i], la * n_x_force + moment);
+    bonds_[kept++] = b;
   }
+  bonds_.resize(kept);
+  if (damped) damping_coeffs_.resize(kept);
 }
 
-void FixBondTomatodem::log_break(const Bond &b, const double *at, double sigma, double tau,
+void FixBondTomatodem::log_break(const Bond &b, const Vec3 &at, double sigma, double tau,
                                  const char *which) {
   if (!breaklog_) return;
   std::fprintf(breaklog_, "%ld,%.17g,%d,%d,%d,%.17g,%.17g,%.17g,%s,%.17g,%.17g\n",
-               static_cast<long>(update->ntimestep), update->get_cur_time(), b.type, b.tag[0],
-               b.tag[1], at[0], at[1], at[2], which, sigma, tau);
+               static_cast<long>(update->ntimestep), update->get_cur_time(), params_[b.param].type, b.tag[0],
+               b.tag[1], at.x, at.y, at.z, which, sigma, tau);
   std::fflush(breaklog_);
 }
 
 double FixBondTomatodem::compute_vector(int n) {
-  if (n == 0) return static_cast<double>(bonds_.size() - nbroken_);
-  if (n == 1) return nbroken_;
+  if (n == 0) return static_cast<double>(bonds_.size());
+  if (n == 1) return static_cast<double>(nbonds_ - static_cast<int>(bonds_.size()));
   if (n == 2) {
     double e = 0.0;
     for (size_t k = 0; k < bonds_.size(); k++) {
       const Bond &b = bonds_[k];
-      if (b.broken) continue;
-      e += 0.5 * (b.fn * b.fn / b.kn_a + dot(b.ft, b.ft) / b.ks_a + b.mn * b.mn / b.ks_j +
-                  dot(b.mt, b.mt) / b.kn_j2);
+      const Params &p = params_[b.param];
+      e += 0.5 * (b.fn * b.fn / p.kn_a + dot(b.ft, b.ft) / p.ks_a + b.mn * b.mn / p.ks_j +
+                  dot(b.mt, b.mt) / p.kn_j2);
     }
     return e;
   }

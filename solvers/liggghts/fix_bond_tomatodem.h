@@ -34,39 +34,64 @@ class FixBondTomatodem : public Fix {
 
   static const int MAX_TYPES = 8;
 
+  // Three scalars rather than double[3]: at -O2 GCC keeps these in registers, where
+  // small arrays indexed in loops stay in memory (measured: a third fewer instructions).
+  struct Vec3 {
+    double x, y, z;
+  };
+
  private:
-  struct Bond {
-    int tag[2];
+  // Constants shared by every bond with the same line in the bond file (type, k_n, k_s,
+  // strengths, R_b): a specimen has a handful of these, so the table stays in L1 while
+  // the bond list streams past.
+  struct Params {
     int type;
     // Stiffness of each mode, from k_n, k_s (N/m3), A = pi R_b^2, J = pi R_b^4 / 2:
     double kn_a, ks_a;    // k_n A, k_s A (N/m)
     double ks_j, kn_j2;   // k_s J, k_n J/2 (N m/rad)
     double sigma_max, tau_max;  // Pa
     double inv_area, twist_stress, bend_stress;  // 1/A, R_b/J, 2 R_b/J: load -> stress
+  };
+  // One intact bond: what every step reads and writes, 128 bytes (two cache lines).
+  struct Bond {
+    int tag[2];
+    // Local indices of tag[0], tag[1] when last looked up; checked against atom->tag
+    // each step and looked up again only when atoms were sorted or exchanged.
+    int local[2];
+    int param;        // index into params_
+    double frac_a;    // r_a / (r_a + r_b): contact point distance from a, per unit length
+    double gap_max;   // break when the centre distance exceeds this (m); inf: never
     // Elastic state of the force/moment that particle tag[1] feels (tag[0] feels the
     // opposite), kept in the bond's current frame: scalar normal parts along n (F_n < 0
     // in tension), vector tangential parts perpendicular to n.
-    double fn, ft[3], mn, mt[3];
-    double n[3];  // unit vector tag[0] -> tag[1] at the previous step
-    bool placed;  // n has been set from the particles' positions
-    bool broken;
+    double fn, mn;
+    Vec3 ft, mt;
+    Vec3 n;  // unit vector tag[0] -> tag[1] at the previous step
+  };
+  // Viscous coefficients 2 beta sqrt(m* k) of the four modes, per bond; kept beside
+  // bonds_ (same index) and only when damping is on, so undamped runs stream less.
+  struct Damping {
+    double normal, shear, twist, bend;
   };
 
   enum Criterion { STRESS, FORCE };
 
   void read_bond_file(const char *path);
-  double bond_axis(int i, int j, double *n);
+  double bond_axis(int i, int j, Vec3 &n);
   void place_bonds();
   void apply(bool advance);
-  void log_break(const Bond &b, const double *at, double sigma, double tau, const char *which);
+  void log_break(const Bond &b, const Vec3 &at, double sigma, double tau, const char *which);
   int local_index(int tag);
 
-  std::vector<Bond> bonds_;
+  std::vector<Params> params_;
+  std::vector<Bond> bonds_;  // intact bonds only, in the file's order
+  std::vector<Damping> damping_coeffs_;
+  bool placed_;  // bonds_ geometry taken from the particles (first setup)
   Criterion criterion_;
   double damping_;
   double separation_;  // break when distance > separation_ (r_a + r_b); 0: never
   FILE *breaklog_;
-  int nbroken_;
+  int nbonds_;  // as read from the file
   int nbroken_type_[MAX_TYPES];
 };
 

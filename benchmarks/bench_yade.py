@@ -7,7 +7,7 @@ setCohesionNow, the CohesionMoment law for every contact, no Python during the r
 The tomatodem script adds the exact bond list, Hertz-Mindlin for unbonded contacts and
 the Python bond pass every CHECK_EVERY steps (stress criterion, Hertz for touching bonds).
 
-    .venv/bin/python benchmarks/bench_yade.py [--length 3e-3] [--steps 6000]
+    .venv/bin/python benchmarks/bench_yade.py [--length 3e-3] [--steps 6000] [--check-every 10 30]
 """
 
 from __future__ import annotations
@@ -24,8 +24,9 @@ from tomatodem.solvers.render import num
 from tomatodem.solvers.yade import PROFILE, TEMPLATE
 from tomatodem.solvers.yade import template as yade_template
 from tomatodem.specimen import build_specimen
+from tomatodem.timestep import time_step
 
-TIMING = re.compile(r"tomatodem: (\d+) steps of (\d+) particles in ([0-9.e+-]+) s")
+TIMING = re.compile(r"tomatodem: (\d+) steps of (\d+) particles in ([0-9.e+-]+) s(?: \(bond pass ([0-9.e+-]+) s\))?")
 
 STOCK = """\
 import sys, time
@@ -35,8 +36,9 @@ from yade import *
 from yade import utils
 from yade.minieigenHP import Vector3
 p = np.load("particles.npy")
+# Cohesion far above any load for the first step, when gap bonds still carry YADE's initial tension.
 stem = O.materials.append(CohFrictMat(young={young}, poisson={poisson}, density={density}, frictionAngle=0.5,
-                                      normalCohesion=4e7, shearCohesion=3.2e7, isCohesive=True, momentRotationLaw=True))
+                                      normalCohesion=1e30, shearCohesion=1e30, isCohesive=True, momentRotationLaw=True))
 steel = O.materials.append(CohFrictMat(young=2e11, poisson=0.3, density=7850, frictionAngle=0.5, isCohesive=False))
 O.bodies.append([utils.sphere((float(a["x"]), float(a["y"]), float(a["z"])), float(a["r"]), material=stem) for a in p])
 blade = O.bodies.append([utils.facet([tuple(map(float, v)) for v in t], material=steel, fixed=True) for t in np.load("blade.npy")])
@@ -50,8 +52,9 @@ O.engines = [ForceResetter(), InsertionSortCollider([bo1, Bo1_Facet_Aabb()]),
                              [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(setCohesionNow=True)],
                              [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(useIncrementalForm=True)]),
              NewtonIntegrator(damping=0.0, gravity=Vector3(0, 0, -9.81))]
-O.dt = {dt}
+O.dt = 1e-30  # the first step only makes the bonds; nothing may move yet
 O.step()
+O.dt = {dt}
 # The usual idiom: bonds are made on the first step, then detection returns to contact;
 # the paper's per-bond springs and limits are set once (DESIGN.md §2), so both scripts
 # integrate the same stiffness and the same motion.
@@ -67,6 +70,7 @@ for i in O.interactions:
         i.phys.kr, i.phys.ktw = float(t["kr_N_m_rad"]), float(t["ktw_N_m_rad"])
         i.phys.normalAdhesion, i.phys.shearAdhesion = float(t["fn_max_N"]), float(t["fs_max_N"])
         i.phys.unp = i.geom.penetrationDepth
+        i.phys.maxRollPl = i.phys.maxTwistPl = -1.0
         bonds += 1
 started = time.perf_counter()
 O.run({steps}, True)
@@ -75,37 +79,34 @@ print("stock bonds", bonds)
 """
 
 
-def timed(folder: Path) -> tuple[int, int, float]:
+def timed(folder: Path) -> tuple[int, int, float, float]:
     found = TIMING.search((folder / "yade.log").read_text())
-    steps, particles, seconds = int(found[1]), int(found[2]), float(found[3])
-    return steps, particles, seconds
+    return int(found[1]), int(found[2]), float(found[3]), float(found[4] or 0.0)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--length", type=float, default=3e-3, help="specimen length, m")
     ap.add_argument("--steps", type=int, default=6000)
-    ap.add_argument("--check-every", type=int, nargs="+", default=[10, 30, 10**9],
-                    help="bond pass intervals to time; 10**9: never (isolates the pass's cost)")
+    ap.add_argument("--check-every", type=int, nargs="+", default=[10, 30])
     args = ap.parse_args()
 
     case = load_case("paper-enhanced")
     specimen = build_specimen(case, args.length)
+    # The case's time step and blade; the stroke cut to the benchmark's number of steps.
+    dt = time_step(case, specimen)["dt_s"]
+    stroke = args.steps * dt * case.test.speed_m_s * case.fidelity.speedup
+    case = case.with_values({"test.stroke_m": stroke})
     results = {}
     with tempfile.TemporaryDirectory(prefix="bench-yade-") as tmp:
         base = Path(tmp)
         for k in args.check_every:
             folder = base / f"tomatodem-{k}"
-            yade_template.CHECK_EVERY = k
-            TEMPLATE.write(case, specimen, folder)
-            meta = json.loads((folder / "run.json").read_text())
-            # Keep the case's step and blade, only cut the stroke to the benchmark's length.
-            script = (folder / "script.py").read_text()
-            script = re.sub(r"^STEPS = \d+$", f"STEPS = {args.steps - 1}", script, flags=re.M)
-            script = re.sub(r"^OUTPUT_EVERY = \d+$", f"OUTPUT_EVERY = {meta['output_every']}", script, flags=re.M)
-            (folder / "script.py").write_text(script)
+            TEMPLATE.write(case, specimen, folder, check_every=k)
             PROFILE.run(folder)
-            results[f"tomatodem K={k}"] = timed(folder)
+            k_used = re.search(r"^CHECK_EVERY = (\d+)$", (folder / "script.py").read_text(), re.M)[1]
+            results[f"tomatodem K={k_used}"] = timed(folder)
+        meta = json.loads((folder / "run.json").read_text())
         stock = base / "stock"
         stock.mkdir()
         for name in ("particles.npy", "bonds.npy", "blade.npy", "anvil.npy"):
@@ -114,19 +115,19 @@ def main() -> None:
         (stock / "script.py").write_text(STOCK.format(
             young=num(e), poisson=num(case.material.poisson_ratio), density=num(case.material.density_kg_m3),
             velocity=num(meta["blade_velocity_m_s"]), factor=num(case.bonds.contact_radius_factor),
-            dt=num(meta["dt_s"]), steps=num(args.steps)))
+            dt=num(meta["dt_s"]), steps=num(meta["n_steps"] + 1)))
         PROFILE.run(stock)
         results["stock CohFrict"] = timed(stock)
         stock_bonds = re.search(r"stock bonds (\d+)", (stock / "yade.log").read_text())[1]
 
     print(f"specimen: {len(specimen.radii)} particles, {len(specimen.bonds)} bonds "
-          f"(stock detection: {stock_bonds}); {args.steps} steps of {meta['dt_s']:.3g} s, 1 thread")
+          f"(stock detection: {stock_bonds}); {meta['n_steps'] + 1} steps of {meta['dt_s']:.3g} s, 1 thread")
     ref = results["stock CohFrict"]
     ref_rate = ref[0] * ref[1] / ref[2]
-    print(f"{'run':<18} {'wall s':>8} {'particle-steps/s':>17} {'cost vs stock':>14}")
-    for name, (steps, particles, seconds) in results.items():
+    print(f"{'run':<16} {'wall s':>8} {'particle-steps/s':>17} {'cost vs stock':>14} {'bond pass':>10}")
+    for name, (steps, particles, seconds, bond_pass) in results.items():
         rate = steps * particles / seconds
-        print(f"{name:<18} {seconds:8.2f} {rate:17.4g} {ref_rate / rate - 1:+13.1%}")
+        print(f"{name:<16} {seconds:8.2f} {rate:17.4g} {ref_rate / rate - 1:+13.1%} {bond_pass / seconds:10.1%}")
 
 
 if __name__ == "__main__":

@@ -101,7 +101,7 @@ def test_small_stem_shears_to_failure(cut):
     last = history.meta["output_every"] * (len(t) - 1)  # the step of the last sample
     # A sample counts the breaks YADE made by that step, the stress check's from before it.
     assert (breaks["step"] < last).sum() <= intact[0] - intact[-1] <= (breaks["step"] <= last).sum()
-    assert set(breaks["criterion"]) <= {"sigma", "tau", "sigma+tau"}
+    assert set(breaks["criterion"]) <= {"sigma", "tau", "sigma+tau", "separation"}
     # A force peak while the blade is in the stem, then the cut stem lets the blade go.
     peak = int(np.argmax(force))
     assert force[peak] > 1.0

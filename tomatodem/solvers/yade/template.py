@@ -70,7 +70,8 @@ def rolling_stiffness(specimen, density: float, limit_dt_s: float) -> float:
 class YadeTemplate:
     solver = "yade"
 
-    def write(self, case, specimen, directory: Path, bonded: bool = True) -> list[str]:
+    def write(self, case, specimen, directory: Path, bonded: bool = True, check_every: int = CHECK_EVERY) -> list[str]:
+        """``check_every``: the target interval of the Python bond check, steps (see CHECK_EVERY)."""
         if case.bonds.damping_ratio:
             raise CaseError("bonds.damping_ratio", "YADE's CohFrict law has no viscous bond damping; use 0 with --solver yade")
         directory = Path(directory)
@@ -90,7 +91,8 @@ class YadeTemplate:
         write_bond_table(directory / "bonds.npy", bond_table(
             pairs, specimen.bond_type[keep], specimen.bond_kn[keep], specimen.bond_ks[keep],
             specimen.bond_sigma[keep], specimen.bond_tau[keep], specimen.bond_radius[keep],
-            contact_kn_N_m=bonded_contact_stiffness(ra, rb, e_stem, mat.poisson_ratio)))
+            contact_kn_N_m=bonded_contact_stiffness(ra, rb, e_stem, mat.poisson_ratio),
+            parting_distance_m=case.bonds.contact_radius_factor * (ra + rb) if case.bonds.break_on_separation else 0.0))
         np.save(directory / "blade.npy", np.ascontiguousarray(rig.blade, dtype="<f8"), allow_pickle=False)
         np.save(directory / "anvil.npy", np.ascontiguousarray(rig.anvil, dtype="<f8"), allow_pickle=False)
 
@@ -98,7 +100,7 @@ class YadeTemplate:
         script = render(
             "yade/shear.py.j2",
             stress_criterion=int(case.bonds.criterion == "stress"),
-            check_every=check_interval(rig.output_every),
+            check_every=check_interval(rig.output_every, check_every),
             dt=step["dt_s"], n_steps=rig.n_steps, output_every=rig.output_every,
             blade_velocity=rig.blade_velocity_m_s,
             stem={"young": e_stem, "poisson": mat.poisson_ratio, "density": mat.density_kg_m3,

@@ -14,8 +14,7 @@ from .bonds import bond_table, write_bond_table
 from .profile import PROFILE, SCRIPT
 
 
-def _motion_context(scenario: TwoParticleScenario):
-    m = scenario.driven
+def _motion_context(m):
     if m is None:
         return None
     if not m.rotates:
@@ -29,8 +28,10 @@ def write_deck(scenario: TwoParticleScenario, workdir: Path, check_every: int = 
     if scenario.damping_ratio:
         raise CaseError("bonds.damping_ratio", "YADE's CohFrict law has no viscous bond damping; use 0")
     b = scenario.bond
+    parting = scenario.separation_factor * 2.0 * scenario.particle_radius_m
     write_bond_table(workdir / "bonds.npy", bond_table(np.array([[0, 1]]), b.bond_type, b.kn_N_m3, b.ks_N_m3,
-                                                       b.sigma_max_Pa, b.tau_max_Pa, b.radius_m))
+                                                       b.sigma_max_Pa, b.tau_max_Pa, b.radius_m,
+                                                       parting_distance_m=parting))
     held = scenario.driven is not None
     zero = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     text = render(
@@ -43,7 +44,9 @@ def write_deck(scenario: TwoParticleScenario, workdir: Path, check_every: int = 
         density=scenario.density_kg_m3,
         v0=zero if held else scenario.initial_velocity_m_s,
         w0=zero if held else scenario.initial_angular_velocity_rad_s,
-        motion=_motion_context(scenario),
+        motion=_motion_context(scenario.driven),
+        carried=_motion_context(scenario.carried),
+        carried_steps=scenario.carried_steps,
         dt=scenario.timestep_s,
         every=scenario.output_every,
         steps=scenario.steps,

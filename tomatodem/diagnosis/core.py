@@ -7,6 +7,9 @@ Fitting, per kind of effect:
 - physical effects need the solver: a few runs on a fixed grid over the effect's search range
   (the same grid for any measured data, so repeats and other data sets are served from the run
   store), the parabola through the best grid point and its neighbours, and one run at its vertex.
+  Their loss is the mean square of the running integral of the residual (the impulse), because
+  a new run is a new chaotic realisation of the DEM's bond-by-bond scatter: only the curve's
+  low-frequency content moves smoothly with a physical parameter.
 
 Every candidate is fitted on the fitting part of the data and judged on the held-out part
 (targets.py). A candidate is accepted when (1) BIC, with the curve's samples counted as
@@ -89,11 +92,13 @@ class Diagnosis:
     fresh_runs: int
 
 
-def make_target(measured, window_end_s: float, speed_m_s: float, force_sd_N: float, time_sd_s: float,
-                blocks: int = 10):
+def make_target(measured, case, window_end_s: float, force_sd_N: float, time_sd_s: float, blocks: int = 10):
+    speed = case.test.speed_m_s
     if measured.kind == "curve":
-        return CurveTarget(measured, window_end_s, speed_m_s, blocks)
-    return PeaksTarget(measured, speed_m_s, force_sd_N, time_sd_s)
+        # Below one diameter of the largest particle of blade travel a DEM curve is bond-by-bond scatter.
+        largest = max(case.layers[n].particle_diameter_m for n in case.layer_names)
+        return CurveTarget(measured, window_end_s, speed, largest / speed, blocks)
+    return PeaksTarget(measured, speed, force_sd_N, time_sd_s)
 
 
 def _effect_case(case, effect, value):
@@ -143,7 +148,8 @@ class _Fitter:
         return {e.name: min(self.points[e.name], key=lambda v: self.loss(e, v, part)) for e in effects}
 
     def loss(self, e, value, part):
-        return self.target.loss(self.points[e.name][value][1], part)
+        """A physical candidate's fitting loss: on the impulse, not pointwise (targets.py)."""
+        return self.target.loss(self.points[e.name][value][1], part, impulse=True)
 
 
 def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None, force_sd_N: float = 1.0,
@@ -161,7 +167,7 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
     # the grid is read back from the store below, once the target exists.
     bare = sim.curves([case] + [_effect_case(case, e, v) for e, v in grid])[0]
     recorded = measured_curve(*bare, declared, case.test.speed_m_s)
-    target = make_target(measured, recorded[0][-1], case.test.speed_m_s, force_sd_N, time_sd_s, blocks)
+    target = make_target(measured, case, recorded[0][-1], force_sd_N, time_sd_s, blocks)
     baseline = target.predict(*recorded)
     fitter = _Fitter(sim, case, target, bare)
     fitter.add_runs(grid)

@@ -60,6 +60,8 @@ def summary(d, case_name: str, measured_source: str) -> dict:
                                           "value_fit_part": w.value, "value_all_data": d.final_value,
                                           "recalibration": RECALIBRATION[MEASUREMENT if w.kind == MEASUREMENT else "physical"]},
         "error_before": t.rmse(d.baseline), "error_after": t.rmse(d.final_prediction),
+        "smoothed_error_before": t.smooth_rmse(d.baseline), "smoothed_error_after": t.smooth_rmse(d.final_prediction),
+        "smoothing_s": getattr(t, "smooth_s", None),
         "error_unit": "N (whole-curve RMSE)" if t.kind == "curve" else "sd (RMS of standardised peak residuals)",
         "features": feature_errors(t, d.baseline, d.final_prediction),
         "ranking": ranking, "runs": d.runs, "fresh_runs": d.fresh_runs,
@@ -160,7 +162,13 @@ def markdown(s: dict) -> str:
              f"- rule: {s['rule']}",
              f"- solver runs: {s['runs']} requested, {s['fresh_runs']} run fresh, the rest served from the store", "",
              "## Error before and after", "",
-             f"Whole data: {_fmt(s['error_before'])} -> {_fmt(s['error_after'])} {s['error_unit']}.", "",
+             f"Whole data: {_fmt(s['error_before'])} -> {_fmt(s['error_after'])} {s['error_unit']}."]
+    if s["smoothing_s"]:
+        lines.append(f"Smoothed over {s['smoothing_s']:.3g} s (one largest-particle diameter of blade travel): "
+                     f"{_fmt(s['smoothed_error_before'])} -> {_fmt(s['smoothed_error_after'])} N. A physical effect is "
+                     "fitted with new solver runs, each a new realisation of the DEM's bond-by-bond scatter, so its "
+                     "pointwise error cannot fall below that scatter; the smoothed error is the part it can remove.")
+    lines += ["",
              "| feature | measured | before | after | abs. error before | abs. error after |",
              "|---|---|---|---|---|---|"]
     for r in s["features"]:

@@ -18,7 +18,7 @@ import pandas as pd
 
 from ..effects import sample
 from ..errors import CaseError
-from ..features import features
+from ..features import features, moving_average
 from . import stats
 from .measured import PEAK_FEATURES, Measured
 
@@ -36,8 +36,10 @@ def curve_features(time_s, force_N, speed_m_s: float) -> dict:
 class CurveTarget:
     kind = "curve"
 
-    def __init__(self, measured: Measured, window_end_s: float, speed_m_s: float, blocks: int = 10):
+    def __init__(self, measured: Measured, window_end_s: float, speed_m_s: float, smooth_s: float,
+                 blocks: int = 10):
         self.speed = speed_m_s
+        self.smooth_s = smooth_s
         inside = measured.time_s <= window_end_s
         self.time_s = measured.time_s[inside]
         self.force_N = measured.force_N[inside]
@@ -55,12 +57,25 @@ class CurveTarget:
     def residual(self, prediction) -> np.ndarray:
         return self.force_N - prediction
 
-    def loss(self, prediction, part: str = "fit") -> float:
-        r = self.residual(prediction)[self.parts[part]]
-        return float(np.mean(r**2))
+    def loss(self, prediction, part: str = "fit", impulse: bool = False) -> float:
+        """Mean square residual on ``part``. With ``impulse``, of the running integral of the
+        residual over ``part`` (N s): the low-frequency content of the curve, which is what a
+        changed physical parameter moves; pointwise, two DEM runs a small parameter step apart
+        differ by their chaotic bond-by-bond scatter, which hides the trend (measured here)."""
+        r = self.residual(prediction)
+        if not impulse:
+            return float(np.mean(r[self.parts[part]] ** 2))
+        dt = np.gradient(self.time_s)
+        return float(np.mean(np.cumsum(np.where(self.parts[part], r * dt, 0.0)) ** 2))
 
     def rmse(self, prediction) -> float:
         return math.sqrt(self.loss(prediction, "all"))
+
+    def smooth_rmse(self, prediction) -> float:
+        """RMSE of the residual averaged over ``smooth_s``: the error left on the scale a physical
+        parameter acts on, without the bond-by-bond scatter below it."""
+        window = max(1, int(round(self.smooth_s / np.median(np.diff(self.time_s)))))
+        return float(np.sqrt(np.mean(moving_average(self.residual(prediction), window) ** 2)))
 
     def features(self, prediction) -> dict:
         return curve_features(self.time_s, prediction, self.speed)
@@ -101,7 +116,8 @@ class PeaksTarget:
         meas = np.array([self.measured_features[n] for n in names])
         return (meas - pred) / np.array([self.sd[n] for n in names])
 
-    def loss(self, prediction, part: str = "fit") -> float:
+    def loss(self, prediction, part: str = "fit", impulse: bool = False) -> float:
+        """chi^2 of the peaks of ``part`` (``impulse`` has no meaning for peaks)."""
         return float(np.sum(self.z(prediction, part) ** 2))
 
     def rmse(self, prediction) -> float:
@@ -110,6 +126,8 @@ class PeaksTarget:
 
     def features(self, prediction) -> dict:
         return dict(prediction)
+
+    smooth_rmse = rmse  # peaks have no scatter to smooth
 
     def judge(self, baseline, candidate, k: int) -> dict:
         n_held = len(self.parts["held_out"])

@@ -1,0 +1,124 @@
+"""Closing the loop on the real LIGGGHTS (DESIGN.md §5): data made by `synth` with one effect on,
+handed to `diagnose` with the effect undeclared, must come back named, sized and explained;
+data without an effect must come back with none.
+
+One 3 mm specimen at 2000x speed-up and a 6 mm stroke; every test shares one run store, so a
+physical candidate's grid runs once for the whole session and each data set adds only its
+vertex runs. Two physical candidates beside the two measurement ones keep the session near a
+minute on two cores; the CLI's default tries all seven.
+"""
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from tomatodem.case import load_case
+from tomatodem.cli import cli
+from tomatodem.diagnosis.targets import curve_features
+from tomatodem.errors import CaseError
+
+from test_runner_deck import needs_liggghts
+
+pytestmark = [pytest.mark.solver, needs_liggghts]
+
+CANDIDATES = ("compliance", "trigger_offset", "bond_damping", "anisotropy")
+NOISE_N = 0.02
+TINY = {"fidelity.segment_length_m": 3e-3, "fidelity.speedup": 2000.0, "test.stroke_m": 6e-3,
+        "meta.name": "tiny-diagnosis"}
+
+
+def invoke(*args):
+    res = CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    return json.loads(res.output)
+
+
+@pytest.fixture(scope="session")
+def bench(tmp_path_factory):
+    root = tmp_path_factory.mktemp("diagnosis")
+    case_file = root / "tiny.toml"
+    case_file.write_text(load_case("paper-enhanced").with_values(TINY).to_toml())
+    return {"root": root, "case": case_file, "store": root / "store"}
+
+
+def synth(bench, name, effects, seed):
+    out = bench["root"] / f"{name}.csv"
+    args = ["synth", "--case", bench["case"], "--noise", NOISE_N, "--seed", seed, "--out", out,
+            "--store", bench["store"], "--no-progress", "--json"]
+    for e in effects:
+        args += ["--effect", e]
+    invoke(*args)
+    return out
+
+
+def diagnose(bench, measured, name, candidates=CANDIDATES):
+    args = ["diagnose", "--case", bench["case"], "--measured", measured, "--out", bench["root"] / f"out-{name}",
+            "--store", bench["store"], "--no-progress", "--json"]
+    for c in candidates:
+        args += ["--candidate", c]
+    return invoke(*args)
+
+
+@pytest.mark.parametrize("effect,value", [("compliance", 8000.0), ("trigger_offset", 0.25), ("bond_damping", 0.75)])
+def test_an_undeclared_effect_is_named_sized_and_removed(bench, effect, value):
+    data = synth(bench, effect, [f"{effect}={value}"], seed=11)
+    s = diagnose(bench, data, effect)
+    assert s["winner"] is not None and s["winner"]["effect"] == effect, s["verdict"]
+    assert s["winner"]["value_all_data"] == pytest.approx(value, rel=0.25)
+    if s["winner"]["kind"] == "measurement":
+        # the same simulated curve, transformed: nothing but the noise is left
+        assert s["error_after"] <= 0.5 * s["error_before"]
+        assert s["error_after"] == pytest.approx(NOISE_N, rel=0.2)
+    else:
+        # a new run is a new realisation of the DEM's bond-by-bond scatter: the pointwise error
+        # keeps that scatter, the error on the scale the parameter acts on is halved
+        assert s["error_after"] < 0.8 * s["error_before"]
+        assert s["smoothed_error_after"] <= 0.5 * s["smoothed_error_before"]
+    diagnosed = load_case(s["files"]["diagnosed_case"])
+    assert diagnosed.effects[effect].to_dict() == {s["winner"]["parameter"]: s["winner"]["value_all_data"]}
+    report = Path(s["files"]["report"]).read_text()
+    assert effect in report and "Error before and after" in report
+    for png in ("curves_png", "residual_png", "signatures_png"):
+        assert Path(s["files"][png]).stat().st_size > 1000
+    ranked = [r["effect"] for r in s["ranking"]]
+    assert ranked[0] == effect and sorted(ranked) == sorted(CANDIDATES)
+
+
+def test_data_without_an_effect_gets_none(bench):
+    data = synth(bench, "clean", [], seed=12)
+    s = diagnose(bench, data, "clean")
+    assert s["verdict"] == "no effect needed" and s["winner"] is None
+    assert "diagnosed_case" not in s["files"]
+    assert s["error_after"] == s["error_before"] == pytest.approx(NOISE_N, rel=0.2)
+    assert not any(r["accepted"] for r in s["ranking"])
+    assert "no effect needed" in Path(s["files"]["report"]).read_text()
+
+
+def test_peaks_alone_tell_an_offset_from_compliance(bench):
+    # The paper publishes peaks only. Fitted on the first peak, judged on the second: an offset
+    # moves both peaks alike, compliance moves the larger one more.
+    curve = pd.read_csv(synth(bench, "offset-for-peaks", ["trigger_offset=0.4"], seed=13))
+    f = curve_features(curve["time_s"], curve["force_N"], speed_m_s=2e-3)
+    peaks = bench["root"] / "peaks.csv"
+    pd.DataFrame({"peak": ["first", "second"], "force_N": [f["first_peak_force_N"], f["max_force_N"]],
+                  "time_s": [f["first_peak_time_s"], f["max_force_time_s"]]}).to_csv(peaks, index=False)
+    s = diagnose(bench, peaks, "peaks", candidates=("compliance", "trigger_offset"))
+    assert s["measured_kind"] == "peaks"
+    assert s["winner"]["effect"] == "trigger_offset"
+    assert s["winner"]["value_all_data"] == pytest.approx(0.4, rel=0.25)
+    assert s["error_after"] <= 0.5 * s["error_before"]
+
+
+def test_synth_is_seeded_and_refuses_unknown_effects(bench):
+    a = pd.read_csv(synth(bench, "again-a", ["trigger_offset=0.25"], seed=5))
+    b = pd.read_csv(synth(bench, "again-b", ["trigger_offset=0.25"], seed=5))
+    c = pd.read_csv(synth(bench, "again-c", ["trigger_offset=0.25"], seed=6))
+    assert a.equals(b) and not a.equals(c)
+    with pytest.raises(CaseError) as err:
+        CliRunner().invoke(cli, ["synth", "--case", str(bench["case"]), "--effect", "wobble=1",
+                                 "--out", str(bench["root"] / "x.csv"), "--store", str(bench["store"])],
+                           catch_exceptions=False)
+    assert err.value.field == "effect"

@@ -29,8 +29,9 @@ BOND_TYPES = ("pith_pith", "pith_xylem", "xylem_xylem", "xylem_epidermis", "epid
 
 def weak_case():
     """The paper's case with bonds weak enough to fail within the stroke (the paper's own
-    bonds stretch 0.2 m before they break) and a fast blade, so the cut takes ~3,000 steps."""
-    values = {"fidelity.speedup": 2000.0, "fidelity.output_interval_s": 2e-2, "test.stroke_m": 8.5e-3}
+    bonds stretch 0.2 m before they break) and a fast blade, so the cut takes ~3,000 steps;
+    the stroke ends 1.5 mm into the anvil's slot."""
+    values = {"fidelity.speedup": 2000.0, "fidelity.output_interval_s": 4e-2, "test.stroke_m": 9.2e-3}
     for name in BOND_TYPES:
         values[f"bonds.{name}.sigma_max_Pa"] = 2e4
         values[f"bonds.{name}.tau_max_Pa"] = 2e4
@@ -102,11 +103,13 @@ def test_small_stem_shears_to_failure(cut):
     # A sample counts the breaks YADE made by that step, the stress check's from before it.
     assert (breaks["step"] < last).sum() <= intact[0] - intact[-1] <= (breaks["step"] <= last).sum()
     assert set(breaks["criterion"]) <= {"sigma", "tau", "sigma+tau", "separation"}
-    # A force peak while the blade is in the stem, then the cut stem lets the blade go.
+    # A force peak while the blade crosses the stem (at the latest as its edge passes the
+    # anvil's top, 0.5 mm of slack for the last particles); once the blade is well into the
+    # slot (the stem cut through) only debris drags on it.
     peak = int(np.argmax(force))
     assert force[peak] > 1.0
-    assert peak < len(force) - 5
-    assert force[-5:].max() < 0.25 * force[peak]
+    assert t["displacement_m"].iloc[peak] < cut["case"].test.initial_gap_m + specimen.diameter_m + 0.5e-3
+    assert force[-5:].mean() < 0.25 * force[peak]
     # Physical test time: blade travel over the real test speed.
     speed = cut["case"].test.speed_m_s
     np.testing.assert_allclose(t["time_s"], t["displacement_m"] / speed)

@@ -63,3 +63,10 @@ def test_bond_damping_is_refused(tmp_path):
 
     with pytest.raises(CaseError, match="damping"):
         write_deck(replace(tb.axial(), damping_ratio=0.1), tmp_path)
+
+
+def test_same_scenario_same_result(tmp_path):
+    s = tb.free_pair(steps=2000)
+    first, second = (run_two_particle(s, tmp_path / name) for name in ("a", "b"))
+    for field in ("position_m", "velocity_m_s", "angular_velocity_rad_s", "force_N", "torque_N_m", "bond_energy_J"):
+        np.testing.assert_array_equal(getattr(first, field), getattr(second, field))

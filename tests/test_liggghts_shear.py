@@ -1,0 +1,97 @@
+"""The LIGGGHTS shear test end to end: a small bonded stem (2,150 particles) cut by the blade,
+through the same pipeline a calibration uses (case -> specimen -> deck -> run store -> history)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tomatodem.case import dump_toml, load_case
+from tomatodem.features import find_force_peaks
+from tomatodem.rig import build_rig
+from tomatodem.runner.core import run_all
+from tomatodem.shear import PackingCache, shear_features, shear_request
+from tomatodem.solvers.liggghts import TEMPLATE
+from tomatodem.timestep import time_step
+
+pytestmark = pytest.mark.solver
+
+TOMATODEM = Path(sys.executable).with_name("tomatodem")
+CASE = load_case("paper-enhanced").with_values({"fidelity.segment_length_m": 6e-3, "fidelity.speedup": 1000.0})
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    store = tmp_path_factory.mktemp("store")
+    specimen = PackingCache(store).specimen(CASE)
+    (result,) = run_all(store, [shear_request(CASE, "liggghts", specimen)], jobs=1, features=shear_features,
+                        progress=False)
+    assert result.ok, result.reason
+    return specimen, result, TEMPLATE.read(result.folder).table, TEMPLATE.read_breaks(result.folder)
+
+
+def test_force_rises_to_a_peak_and_falls_as_bonds_break(run):
+    specimen, result, history, breaks = run
+    idx, smooth = find_force_peaks(history["displacement_m"], history["force_N"])
+    top = int(np.argmax(smooth))
+    assert smooth[top] > 0.1 and idx.size >= 1
+    assert smooth[top:].min() < 0.5 * smooth[top]          # it falls after the peak
+    intact = history["bonds_intact"].to_numpy()
+    assert intact[0] == len(specimen.bonds) and intact[-1] < intact[0]
+    assert np.all(np.diff(intact) <= 0)                    # broken bonds stay broken
+    assert result.features["bonds_broken"] == len(breaks)
+
+
+def test_bonds_break_in_the_cut_zone(run):
+    specimen, _, _, breaks = run
+    broken = {tuple(sorted(p)) for p in zip(breaks["id1"] - 1, breaks["id2"] - 1)}
+    is_broken = np.array([tuple(b) in broken for b in specimen.bonds])
+    x = np.abs(specimen.positions[specimen.bonds].mean(axis=1)[:, 0])
+    near, far = is_broken[x < 0.5e-3].mean(), is_broken[x > 2e-3].mean()
+    # Measured: 0.67 of the bonds within 0.5 mm of the cut plane break, 0.27 beyond 2 mm.
+    assert near > 2 * far
+
+
+def test_break_events_name_their_criterion_and_lie_in_the_stem(run):
+    specimen, _, _, breaks = run
+    assert set(breaks["criterion"]) <= {"sigma", "tau", "sigma+tau", "separation"}
+    # Within the deck's box (pieces may be pushed past the stem's ends, never out of the rig).
+    rig = build_rig(CASE, specimen, time_step(CASE, specimen)["dt_s"])
+    xyz = breaks[["x_m", "y_m", "z_m"]].to_numpy()
+    assert (xyz >= np.array(rig.box_lo)).all() and (xyz <= np.array(rig.box_hi)).all()
+    # Most of them where the stem was.
+    assert (np.abs(breaks["x_m"]) <= specimen.length_m / 2).mean() > 0.9
+
+
+@pytest.mark.parametrize("field,value", [
+    ("bonds.xylem_xylem.kn_N_m3", "2e8\nshell touch pwned"),
+    ("bonds.criterion", "stress shell touch pwned"),
+    ("blade.thickness_m", float("nan")),
+])
+def test_hostile_case_values_are_refused_before_any_deck_is_written(tmp_path, field, value):
+    doc = CASE.to_dict()
+    node = doc
+    *parents, last = field.split(".")
+    for part in parents:
+        node = node[part]
+    node[last] = value
+    for layer in doc["layers"].values():
+        layer.pop("inner_radius_m")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(dump_toml(doc))
+    out = tmp_path / "deck"
+    proc = subprocess.run([str(TOMATODEM), "deck", "--solver", "liggghts", "--case", str(bad), "--out", str(out),
+                           "--store", str(tmp_path / "store")], capture_output=True, text=True)
+    assert proc.returncode == 2 and field in proc.stderr
+    assert not out.exists() and not (tmp_path / "pwned").exists()
+
+
+def test_a_deck_holds_only_numbers_and_fixed_words(tmp_path):
+    out = tmp_path / "deck"
+    subprocess.run([str(TOMATODEM), "deck", "--solver", "liggghts", "--case", "paper-enhanced", "--out", str(out),
+                    "--store", str(tmp_path / "store")], check=True, capture_output=True)
+    deck = (out / "deck.lmp").read_text()
+    assert "shell" not in deck and "python" not in deck
+    assert "paper-enhanced" not in deck  # not even the case's own name reaches the deck

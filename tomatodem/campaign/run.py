@@ -207,7 +207,7 @@ class Campaign:
         note = (f"closest to {cfg.target_N:g} N: point {b['closest'] + 1} ({df[RESPONSE].iloc[b['closest']]:.3g} N); "
                 f"region from points {b['low'] + 1} and {b['high'] + 1}")
         if not b["reached"]:
-            note += "; the path did not cross the target, so the region is at the end of the path"
+            note += "; the path never crossed the target, so the region is around its closest point, not a bracket"
         self.say(f"  {note}")
         return {"factors": carried, "mode": df.attrs.get("mode"), "key_step": key_step, "descent": descent, "bracket": b,
                 "bounds": bounds, "note": note}

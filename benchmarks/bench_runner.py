@@ -44,10 +44,13 @@ def measure(requests, jobs: int, backend: str = "local", scheduler=None) -> dict
         store = RunStore(tmp)
         rows = [store.get(r.run_id) for r in results]
         store.close()
-    solver_wall = sum(r["wall_s"] for r in rows)
     cpu = sum(r["cpu_s"] for r in rows)
-    return {"wall": elapsed, "solver_wall": solver_wall, "cpu": cpu,
-            "others_cores": max(0.0, busy - cpu) / elapsed, "overhead": (elapsed * jobs - solver_wall) / len(rows)}
+    # A slot freed by the k-th run to finish is taken by the (k + jobs)-th run to start: the gap
+    # between the two is the runner's own cost (judge, record, claim, launch), tail excluded.
+    starts = sorted(r["started_at"] for r in rows)[jobs:]
+    ends = sorted(r["finished_at"] for r in rows)[:len(starts)]
+    gap = statistics.mean(s - e for s, e in zip(starts, ends)) if starts else float("nan")
+    return {"wall": elapsed, "cpu": cpu, "others_cores": max(0.0, busy - cpu) / elapsed, "gap": gap}
 
 
 def report(name: str, pairs: list[tuple[dict, dict]]) -> None:
@@ -59,9 +62,9 @@ def report(name: str, pairs: list[tuple[dict, dict]]) -> None:
     effs = [one["wall"] / (2 * two["wall"]) for one, two in pairs]
     best = max(effs)
     print(f"{name}: parallel efficiency median {statistics.median(effs):.1%}, best {best:.1%} "
-          f"({'meets' if best >= 0.85 else 'BELOW'} the 85 % target); runner overhead "
-          f"{1000 * sum(o['overhead'] for o, _ in pairs) / len(pairs):.0f} ms/run at 1 slot, "
-          f"{1000 * sum(t['overhead'] for _, t in pairs) / len(pairs):.0f} ms/run-slot at 2")
+          f"({'meets' if best >= 0.85 else 'BELOW'} the 85 % target); a freed slot waits "
+          f"{1000 * statistics.mean(o['gap'] for o, _ in pairs):.0f} ms (1 slot) / "
+          f"{1000 * statistics.mean(t['gap'] for _, t in pairs):.0f} ms (2 slots) for its next run")
 
 
 def store_hits(requests, repeat: int = 5) -> float:

@@ -199,6 +199,14 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
     try:
         while queue or inflight or waiting:
             wake.clear()
+            # Finished runs first, so the slots they free are refilled in this same pass.
+            for rid, (handle, workdir) in list(inflight.items()):
+                if handle.done():
+                    marker = executor.collect(handle, workdir)
+                    store.commit(rid, workdir, marker)
+                    del inflight[rid]
+                    ran += 1
+                    finish(rid, from_store=False)
             now = time.monotonic()
             for rid in [r for r, t in waiting.items() if t <= now]:
                 del waiting[rid]
@@ -217,13 +225,6 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
                     handle = executor.submit(by_id[rid], workdir)
                     handle.add_done_callback(lambda _: wake.set())
                     inflight[rid] = (handle, workdir)
-            for rid, (handle, workdir) in list(inflight.items()):
-                if handle.done():
-                    marker = executor.collect(handle, workdir)
-                    store.commit(rid, workdir, marker)
-                    del inflight[rid]
-                    ran += 1
-                    finish(rid, from_store=False)
             draw()
             if inflight or waiting:
                 wake.wait(_REDRAW_S)

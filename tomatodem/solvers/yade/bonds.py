@@ -21,13 +21,14 @@ DTYPE = np.dtype([
     ("kn_N_m", "<f8"), ("ks_N_m", "<f8"), ("ktw_N_m_rad", "<f8"), ("kr_N_m_rad", "<f8"),
     ("fn_max_N", "<f8"), ("fs_max_N", "<f8"),
     ("area_m2", "<f8"), ("polar_m4", "<f8"), ("radius_m", "<f8"),
-    ("sigma_max_Pa", "<f8"), ("tau_max_Pa", "<f8"), ("contact_kn_N_m", "<f8"), ("parting_distance_m", "<f8"),
+    ("sigma_max_Pa", "<f8"), ("tau_max_Pa", "<f8"), ("contact_kn_N_m", "<f8"), ("parting_distance_m", "<f8"), ("radii_sum_m", "<f8"),
 ])
 
 
-def bond_table(pairs, bond_type, kn_N_m3, ks_N_m3, sigma_max_Pa, tau_max_Pa, radius_m,
+def bond_table(pairs, radii_sum_m, bond_type, kn_N_m3, ks_N_m3, sigma_max_Pa, tau_max_Pa, radius_m,
                contact_kn_N_m=0.0, parting_distance_m=0.0) -> np.ndarray:
-    """One row per bond; ``pairs`` (M, 2) are 0-based body ids. ``contact_kn_N_m``: the
+    """One row per bond; ``pairs`` (M, 2) are 0-based body ids, ``radii_sum_m`` the sum of
+    their particle radii (centre distance = radii sum - YADE's penetrationDepth). ``contact_kn_N_m``: the
     normal stiffness added while the bonded particles overlap; ``parting_distance_m``: the
     centre distance beyond which the bond breaks (its contact spheres part), 0 = never."""
     pairs = np.asarray(pairs)
@@ -63,6 +64,7 @@ def bond_table(pairs, bond_type, kn_N_m3, ks_N_m3, sigma_max_Pa, tau_max_Pa, rad
     if not np.all(np.isfinite(parting)) or np.any(parting < 0):
         raise CaseError("bonds.parting_distance_m", "expected finite distances >= 0")
     table["parting_distance_m"] = parting
+    table["radii_sum_m"] = np.broadcast_to(np.asarray(radii_sum_m, dtype=float), (len(pairs),))
     return table
 
 

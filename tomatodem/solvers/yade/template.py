@@ -25,10 +25,14 @@ from .profile import SCRIPT
 
 HISTORY_FILE = "history.csv"
 BREAKS_FILE = "breaks.csv"
-# Steps between evaluations of the stress criterion (YADE applies the force limits every
-# step). A bond breaks up to CHECK_EVERY - 1 steps late: on the two-particle bending test
-# (2,000 steps to failure) 10 steps cost 0.5 % of the break moment, 1 step 0.2 % (geometric).
-CHECK_EVERY = 10
+# Steps between the Python bond checks (stress criterion, bonded-contact spring, parting);
+# YADE applies the force limits itself every step. A bond broken by a moment lets go up to
+# CHECK_EVERY - 1 steps late. Measured on the two-particle bending test (2,000 steps to
+# failure; bound 0.20 % + (K - 1) / 2000): the break moment is 0.20 % high at K = 1 (the
+# geometry's share), 0.55 % at K = 10 and 30, 2.55 % at K = 50. Each check costs ~2 us of
+# Python per intact bond, so K sets the script's cost over stock YADE
+# (benchmarks/bench_yade.py): 50 keeps it near 25 %.
+CHECK_EVERY = 50
 
 # Overlap, as a fraction of the smaller radius, at which the linear contact spring of a
 # touching bonded pair matches Hertz (see bonded_contact_stiffness).
@@ -50,12 +54,6 @@ def bonded_contact_stiffness(radius_a, radius_b, youngs_Pa: float, poisson: floa
     r_star = radius_a * radius_b / (radius_a + radius_b)
     delta = BONDED_CONTACT_OVERLAP * np.minimum(radius_a, radius_b)
     return 4.0 / 3.0 * e_star * np.sqrt(r_star * delta)
-
-
-def check_interval(output_every: int, target: int = CHECK_EVERY) -> int:
-    """The divisor of ``output_every`` nearest ``target`` from below, so that every sample
-    follows a check and reports an up-to-date bond count."""
-    return max(d for d in range(1, min(target, output_every) + 1) if output_every % d == 0)
 
 
 def rolling_stiffness(specimen, density: float, limit_dt_s: float) -> float:
@@ -89,7 +87,7 @@ class YadeTemplate:
         keep = slice(None) if bonded else slice(0)
         ra, rb = specimen.radii[pairs[:, 0]], specimen.radii[pairs[:, 1]]
         write_bond_table(directory / "bonds.npy", bond_table(
-            pairs, specimen.bond_type[keep], specimen.bond_kn[keep], specimen.bond_ks[keep],
+            pairs, ra + rb, specimen.bond_type[keep], specimen.bond_kn[keep], specimen.bond_ks[keep],
             specimen.bond_sigma[keep], specimen.bond_tau[keep], specimen.bond_radius[keep],
             contact_kn_N_m=bonded_contact_stiffness(ra, rb, e_stem, mat.poisson_ratio),
             parting_distance_m=case.bonds.contact_radius_factor * (ra + rb) if case.bonds.break_on_separation else 0.0))
@@ -100,7 +98,7 @@ class YadeTemplate:
         script = render(
             "yade/shear.py.j2",
             stress_criterion=int(case.bonds.criterion == "stress"),
-            check_every=check_interval(rig.output_every, check_every),
+            check_every=check_every,
             dt=step["dt_s"], n_steps=rig.n_steps, output_every=rig.output_every,
             blade_velocity=rig.blade_velocity_m_s,
             stem={"young": e_stem, "poisson": mat.poisson_ratio, "density": mat.density_kg_m3,

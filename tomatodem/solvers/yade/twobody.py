@@ -29,7 +29,7 @@ def write_deck(scenario: TwoParticleScenario, workdir: Path, check_every: int = 
         raise CaseError("bonds.damping_ratio", "YADE's CohFrict law has no viscous bond damping; use 0")
     b = scenario.bond
     parting = scenario.separation_factor * 2.0 * scenario.particle_radius_m
-    write_bond_table(workdir / "bonds.npy", bond_table(np.array([[0, 1]]), b.bond_type, b.kn_N_m3, b.ks_N_m3,
+    write_bond_table(workdir / "bonds.npy", bond_table(np.array([[0, 1]]), 2.0 * scenario.particle_radius_m, b.bond_type, b.kn_N_m3, b.ks_N_m3,
                                                        b.sigma_max_Pa, b.tau_max_Pa, b.radius_m,
                                                        parting_distance_m=parting))
     held = scenario.driven is not None

@@ -2,7 +2,8 @@
 handed to `diagnose` with the effect undeclared, must come back named, sized and explained;
 data without an effect must come back with none.
 
-One 3 mm specimen at 2000x speed-up and a 6 mm stroke; every test shares one run store, so a
+One 3 mm specimen at 2000x speed-up and a 6 mm stroke (reference/measured/tiny-case.toml, the
+case of the docs' examples); every test shares one run store, so a
 physical candidate's grid runs once for the whole session and each data set adds only its
 vertex runs. Two physical candidates beside the two measurement ones keep the session near a
 minute on two cores; the CLI's default tries all seven.
@@ -26,8 +27,7 @@ pytestmark = [pytest.mark.solver, needs_liggghts]
 
 CANDIDATES = ("compliance", "trigger_offset", "bond_damping", "anisotropy")
 NOISE_N = 0.02
-TINY = {"fidelity.segment_length_m": 3e-3, "fidelity.speedup": 2000.0, "test.stroke_m": 6e-3,
-        "meta.name": "tiny-diagnosis"}
+TINY_CASE = Path(__file__).resolve().parent.parent / "reference" / "measured" / "tiny-case.toml"
 
 
 def invoke(*args):
@@ -39,9 +39,7 @@ def invoke(*args):
 @pytest.fixture(scope="session")
 def bench(tmp_path_factory):
     root = tmp_path_factory.mktemp("diagnosis")
-    case_file = root / "tiny.toml"
-    case_file.write_text(load_case("paper-enhanced").with_values(TINY).to_toml())
-    return {"root": root, "case": case_file, "store": root / "store"}
+    return {"root": root, "case": TINY_CASE, "store": root / "store"}
 
 
 def synth(bench, name, effects, seed):

@@ -45,8 +45,8 @@ class Simulator:
     def __init__(self, store, solver: str = "liggghts", jobs: int | None = None, progress: bool = False):
         self.store, self.solver, self.jobs, self.progress = store, solver, jobs, progress
         self.template, _ = backend(solver)
-        self.runs = 0          # requests answered, from the store or fresh
-        self.fresh = 0         # of which the solver ran
+        self.requested: set = set()   # distinct run ids asked for, from the store or fresh
+        self.fresh = 0                # of which the solver ran
 
     def curves(self, cases: list) -> list[tuple[np.ndarray, np.ndarray]]:
         """The simulated (time_s, force_N) of each case, before any measurement effect."""
@@ -57,7 +57,7 @@ class Simulator:
         requests = [shear_request(c, self.solver, specimen, label={"command": "diagnose", "case": c.meta.name})
                     for c in cases]
         results = run_all(self.store, requests, jobs=self.jobs, features=shear_features, progress=self.progress)
-        self.runs += len(results)
+        self.requested.update(r.run_id for r in results)
         self.fresh += sum(not r.from_store for r in results)
         tables = [self.template.read(r.folder).table for r in results]
         return [(t["time_s"].to_numpy(float), t["force_N"].to_numpy(float)) for t in tables]
@@ -88,8 +88,8 @@ class Diagnosis:
     final_curve: tuple
     final_prediction: object
     diagnosed_case: object | None
-    runs: int
-    fresh_runs: int
+    runs: int                     # distinct solver runs the diagnosis used
+    fresh_runs: int               # of which the solver ran (the rest came from the store)
 
 
 def make_target(measured, case, window_end_s: float, force_sd_N: float, time_sd_s: float, blocks: int = 10):
@@ -206,7 +206,7 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
             final_curve, final_prediction = fitter.points[e.name][final_value]
         diagnosed = _effect_case(case, e, final_value)
     return Diagnosis(target, recorded, baseline, found, winner, final_value, final_curve, final_prediction,
-                     diagnosed, sim.runs, sim.fresh)
+                     diagnosed, len(sim.requested), sim.fresh)
 
 
 def _verdict(j: dict) -> tuple[bool, str]:

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..effects import EFFECTS_CATALOG, MEASUREMENT, sample  # noqa: E402
+from ..effects import EFFECTS_CATALOG, MEASUREMENT, PHYSICAL, sample  # noqa: E402
 from . import stats  # noqa: E402
 from .targets import COMPARED_FEATURES  # noqa: E402
 
@@ -19,10 +19,10 @@ RECALIBRATION = {
     MEASUREMENT: "its parameter refitted on all the data. The calibrated bond parameters stay: a "
                  "measurement effect moves times, not forces, and the paper's calibration targets a force, "
                  "so re-running the campaign would return the same optimum.",
-    "physical": "its parameter refitted on all the data with one more solver run at the parabola vertex. "
-                "A physical effect changes forces too, so the bond parameters calibrated without it are "
-                "now biased: run the calibration campaign again on the diagnosed case "
-                "(it declares the effect) to recalibrate them.",
+    PHYSICAL: "its parameter refitted on all the data with one more solver run at the parabola vertex. "
+              "A physical effect changes forces too, so the bond parameters calibrated without it are "
+              "now biased: run the calibration campaign again on the diagnosed case "
+              "(it declares the effect) to recalibrate them.",
 }
 
 
@@ -58,13 +58,14 @@ def summary(d, case_name: str, measured_source: str) -> dict:
         "verdict": (f"{w.name}: {w.parameter} = {d.final_value:.6g}" if w else "no effect needed"),
         "winner": None if w is None else {"effect": w.name, "kind": w.kind, "parameter": w.parameter,
                                           "value_fit_part": w.value, "value_all_data": d.final_value,
-                                          "recalibration": RECALIBRATION[MEASUREMENT if w.kind == MEASUREMENT else "physical"]},
+                                          "recalibration": RECALIBRATION[w.kind]},
         "error_before": t.rmse(d.baseline), "error_after": t.rmse(d.final_prediction),
         "smoothed_error_before": t.smooth_rmse(d.baseline), "smoothed_error_after": t.smooth_rmse(d.final_prediction),
         "smoothing_s": getattr(t, "smooth_s", None),
         "error_unit": "N (whole-curve RMSE)" if t.kind == "curve" else "sd (RMS of standardised peak residuals)",
         "features": feature_errors(t, d.baseline, d.final_prediction),
         "ranking": ranking, "runs": d.runs, "fresh_runs": d.fresh_runs,
+        "run_loss": ("mean square of the impulse residual (N^2 s^2)" if t.kind == "curve" else "chi^2 of the peaks"),
     }
 
 
@@ -160,7 +161,7 @@ def markdown(s: dict) -> str:
              f"- noise SD: {s['noise_sd_N']:.4g} N" + (" (stated uncertainty of a peak force)" if s["measured_kind"] == "peaks" else
                                                        " (from the measured curve's second differences)"),
              f"- rule: {s['rule']}",
-             f"- solver runs: {s['runs']} requested, {s['fresh_runs']} run fresh, the rest served from the store", "",
+             f"- solver runs: {s['runs']} used, {s['fresh_runs']} run fresh, the rest served from the store", "",
              "## Error before and after", "",
              f"Whole data: {_fmt(s['error_before'])} -> {_fmt(s['error_after'])} {s['error_unit']}."]
     if s["smoothing_s"]:

@@ -4,7 +4,7 @@ Each effect is a declared, switchable section of a case, ``[effects.NAME]`` with
 parameters (``Num`` rules, so the case validator checks them like any other field). Two kinds:
 
 - *measurement* effects live between the specimen and the recorded curve (the machine, the
-  trigger). They never reach a solver: ``measure`` applies them to a simulated history.
+  trigger). They never reach a solver: ``measured_curve`` applies them to a simulated curve.
 - *physical* effects change the stem or the test. ``apply_physical`` maps them onto case fields
   or per-particle/per-bond arrays of the specimen before any deck is written, so LIGGGHTS and
   YADE both get exactly the same change.
@@ -125,11 +125,6 @@ def measured_curve(time_s, force_N, effects: dict, speed_m_s: float) -> tuple[np
     return t, f
 
 
-def measure(table, case) -> tuple[np.ndarray, np.ndarray]:
-    """The case's measurement effects applied to a history table."""
-    return measured_curve(table["time_s"], table["force_N"], case.effects.to_dict(), case.test.speed_m_s)
-
-
 def sample(time_s, force_N, at_s) -> np.ndarray:
     """A recorded curve read at times ``at_s``: zero force before it starts (the blade has not
     touched: the case's initial gap), its last force after it ends. Where the recorded time stands
@@ -229,5 +224,5 @@ def physical_only(case):
 
 
 __all__ = ["EFFECTS", "EFFECTS_CATALOG", "Effect", "MEASUREMENT", "PHYSICAL", "apply_physical", "axial_factor",
-           "compliance_times", "effect", "hollow", "anisotropic", "measure", "measured_curve", "offset_times",
+           "compliance_times", "effect", "hollow", "anisotropic", "measured_curve", "offset_times",
            "physical_only", "sample", "with_effects"]

@@ -93,16 +93,12 @@ def potential_energy_J(n_side: int, height_m: float) -> float:
 
 
 class SettleTemplate:
+    """The reading half of a template (the runner never writes decks; ``settle_deck`` does)."""
+
     solver = "liggghts"
 
-    def write(self, case, specimen, directory: Path) -> list[str]:
-        files = settle_deck()
-        for name, data in files.items():
-            (Path(directory) / name).write_bytes(data)
-        return list(files)
-
     def read(self, directory: Path) -> History:
-        raw = pd.read_csv(Path(directory) / "hist.txt", sep=r"\s+", comment=None)
+        raw = pd.read_csv(Path(directory) / "hist.txt", sep=r"\s+")
         table = pd.DataFrame({
             "time_s": raw["time"],
             "displacement_m": raw["z"].iloc[0] - raw["z"],

@@ -31,7 +31,8 @@ def test_diagnose_refuses_bad_measured_data(tmp_path, content, field):
 
 
 def test_diagnose_refuses_a_non_positive_peak_uncertainty(tmp_path):
-    res = tomatodem("diagnose", "--case", "paper-enhanced", "--measured", PEAKS, "--peak-time-sd", "0", "--store", tmp_path / "store")
+    res = tomatodem("diagnose", "--case", "paper-enhanced", "--measured", PEAKS, "--peak-time-sd", "0",
+                    "--store", tmp_path / "store")
     assert res.returncode == 2 and "peak-time-sd" in res.stderr
 
 

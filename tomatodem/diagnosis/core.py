@@ -48,14 +48,25 @@ class Simulator:
         self.requested: set = set()   # distinct run ids asked for, from the store or fresh
         self.fresh = 0                # of which the solver ran
 
+    def requests(self, cases: list) -> list:
+        cases = [physical_only(c) for c in cases]
+        specimen = PackingCache(self.store).specimen(cases[0])
+        return [shear_request(c, self.solver, specimen, label={"command": "diagnose", "case": c.meta.name})
+                for c in cases]
+
+    def refusal(self, case) -> str | None:
+        """Why the solver cannot run ``case`` (e.g. YADE has no viscous bond damping), or None."""
+        try:
+            self.requests([case])
+        except CaseError as exc:
+            return str(exc)
+        return None
+
     def curves(self, cases: list) -> list[tuple[np.ndarray, np.ndarray]]:
         """The simulated (time_s, force_N) of each case, before any measurement effect."""
         if not cases:
             return []
-        cases = [physical_only(c) for c in cases]
-        specimen = PackingCache(self.store).specimen(cases[0])
-        requests = [shear_request(c, self.solver, specimen, label={"command": "diagnose", "case": c.meta.name})
-                    for c in cases]
+        requests = self.requests(cases)
         results = run_all(self.store, requests, jobs=self.jobs, features=shear_features, progress=self.progress)
         self.requested.update(r.run_id for r in results)
         self.fresh += sum(not r.from_store for r in results)
@@ -90,6 +101,7 @@ class Diagnosis:
     diagnosed_case: object | None
     runs: int                     # distinct solver runs the diagnosis used
     fresh_runs: int               # of which the solver ran (the rest came from the store)
+    skipped: dict = field(default_factory=dict)   # candidate -> why the solver cannot run it
 
 
 def make_target(measured, case, window_end_s: float, force_sd_N: float, time_sd_s: float, blocks: int = 10):
@@ -160,7 +172,14 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
         raise CaseError("candidates", f"expected effects among {', '.join(EFFECTS_CATALOG)}, got {', '.join(unknown)}")
     effects = [EFFECTS_CATALOG[n] for n in (candidates or EFFECTS_CATALOG) if n not in declared]
     measurement = [e for e in effects if e.kind == MEASUREMENT]
-    physical = [e for e in effects if e.kind != MEASUREMENT]
+    # A physical candidate the solver cannot run (at the far end of its search) is left out, with the reason.
+    skipped = {}
+    for e in effects:
+        if e.kind != MEASUREMENT:
+            why = sim.refusal(_effect_case(case, e, e.search[1]))
+            if why:
+                skipped[e.name] = why
+    physical = [e for e in effects if e.kind != MEASUREMENT and e.name not in skipped]
 
     grid = [(e, float(v)) for e in physical for v in stats.search_grid(*e.search, grid_points, e.log_search)]
     # The baseline and every physical grid run at once, so the runner keeps all cores busy;
@@ -206,7 +225,7 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
             final_curve, final_prediction = fitter.points[e.name][final_value]
         diagnosed = _effect_case(case, e, final_value)
     return Diagnosis(target, recorded, baseline, found, winner, final_value, final_curve, final_prediction,
-                     diagnosed, len(sim.requested), sim.fresh)
+                     diagnosed, len(sim.requested), sim.fresh, skipped)
 
 
 def _verdict(j: dict) -> tuple[bool, str]:

@@ -64,7 +64,7 @@ def summary(d, case_name: str, measured_source: str) -> dict:
         "smoothing_s": getattr(t, "smooth_s", None),
         "error_unit": "N (whole-curve RMSE)" if t.kind == "curve" else "sd (RMS of standardised peak residuals)",
         "features": feature_errors(t, d.baseline, d.final_prediction),
-        "ranking": ranking, "runs": d.runs, "fresh_runs": d.fresh_runs,
+        "ranking": ranking, "skipped": d.skipped, "runs": d.runs, "fresh_runs": d.fresh_runs,
         "run_loss": ("mean square of the impulse residual (N^2 s^2)" if t.kind == "curve" else "chi^2 of the peaks"),
     }
 
@@ -187,6 +187,8 @@ def markdown(s: dict) -> str:
         lines.append(f"| {r['rank']} | {r['effect']} | {r['kind']} | {r['parameter']} = {r['value']:.4g} | "
                      f"{r['held_out_error']:.4g} {r['error_unit']} | {r['delta_bic']:+.1f} | {r['n_eff']:.0f} | "
                      f"{'**accepted**' if r['accepted'] else 'refused'}: {r['reason']} |")
+    lines += [f"| – | {name} | physical | not tried | – | – | – | the solver cannot run it: {why} |"
+              for name, why in s["skipped"].items()]
     lines += ["", "Signatures (what each effect does to a force curve):", ""]
     lines += [f"- **{r['effect']}**: {r['signature']}" for r in s["ranking"]]
     lines += ["", "![curves](curves.png)", "", "![residual](residual.png)", "", "![signatures](signatures.png)", ""]

@@ -7,7 +7,7 @@ setCohesionNow, the CohesionMoment law for every contact, no Python during the r
 The tomatodem script adds the exact bond list, Hertz-Mindlin for unbonded contacts and
 the Python bond pass every CHECK_EVERY steps (stress criterion, Hertz for touching bonds).
 
-    .venv/bin/python benchmarks/bench_yade.py [--length 3e-3] [--steps 6000] [--check-every 10 30]
+    .venv/bin/python benchmarks/bench_yade.py [--length 3e-3] [--steps 6000] [--check-every 10 50] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -88,7 +88,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--length", type=float, default=3e-3, help="specimen length, m")
     ap.add_argument("--steps", type=int, default=6000)
-    ap.add_argument("--check-every", type=int, nargs="+", default=[10, 30])
+    ap.add_argument("--check-every", type=int, nargs="+", default=[10, 50])
+    ap.add_argument("--repeat", type=int, default=3, help="runs of each script; the fastest counts")
     args = ap.parse_args()
 
     case = load_case("paper-enhanced")
@@ -100,12 +101,11 @@ def main() -> None:
     results = {}
     with tempfile.TemporaryDirectory(prefix="bench-yade-") as tmp:
         base = Path(tmp)
+        folders = {}
         for k in args.check_every:
             folder = base / f"tomatodem-{k}"
             TEMPLATE.write(case, specimen, folder, check_every=k)
-            PROFILE.run(folder)
-            k_used = re.search(r"^CHECK_EVERY = (\d+)$", (folder / "script.py").read_text(), re.M)[1]
-            results[f"tomatodem K={k_used}"] = timed(folder)
+            folders[f"tomatodem K={k}"] = folder
         meta = json.loads((folder / "run.json").read_text())
         stock = base / "stock"
         stock.mkdir()
@@ -116,8 +116,14 @@ def main() -> None:
             young=num(e), poisson=num(case.material.poisson_ratio), density=num(case.material.density_kg_m3),
             velocity=num(meta["blade_velocity_m_s"]), factor=num(case.bonds.contact_radius_factor),
             dt=num(meta["dt_s"]), steps=num(meta["n_steps"] + 1)))
-        PROFILE.run(stock)
-        results["stock CohFrict"] = timed(stock)
+        folders["stock CohFrict"] = stock
+        # Round-robin repeats, fastest of each: other load on the machine only slows runs down.
+        for _ in range(args.repeat):
+            for name, folder in folders.items():
+                PROFILE.run(folder)
+                timing = timed(folder)
+                if name not in results or timing[2] < results[name][2]:
+                    results[name] = timing
         stock_bonds = re.search(r"stock bonds (\d+)", (stock / "yade.log").read_text())[1]
 
     print(f"specimen: {len(specimen.radii)} particles, {len(specimen.bonds)} bonds "

@@ -13,7 +13,7 @@ TARGET   := $(BUILD)/liggghts-tomatodem
 SRCDIR   := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
 
 CXX      := mpicxx
-CXXFLAGS := -DOMPI_SKIP_MPICXX -O2 -std=c++11 -Wall -Wextra -Wno-unused-parameter -isystem /usr/include/liggghts
+CXXFLAGS := -DOMPI_SKIP_MPICXX -O2 -std=c++11 -Wall -Wextra -Wno-unused-parameter -Wno-psabi -isystem /usr/include/liggghts
 LDLIBS   := -lliggghts
 
 SOURCES  := $(SRCDIR)/main.cpp $(sort $(wildcard $(SRCDIR)/fix_*.cpp))

@@ -35,8 +35,10 @@
 
 #include <cerrno>
 #include <cmath>
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
+#include <emmintrin.h>
 #include <fstream>
 #include <map>
 #include <set>
@@ -58,17 +60,49 @@ namespace {
 
 const char *const BOND_FILE_MAGIC = "# tomatodem bonds v1";
 
+template <class T>
+using V3 = FixBondTomatodem::V3<T>;
 typedef FixBondTomatodem::Vec3 Vec3;
 
-inline Vec3 operator+(const Vec3 &a, const Vec3 &b) { Vec3 r = {a.x + b.x, a.y + b.y, a.z + b.z}; return r; }
-inline Vec3 operator-(const Vec3 &a, const Vec3 &b) { Vec3 r = {a.x - b.x, a.y - b.y, a.z - b.z}; return r; }
-inline Vec3 operator*(double s, const Vec3 &a) { Vec3 r = {s * a.x, s * a.y, s * a.z}; return r; }
-inline double dot(const Vec3 &a, const Vec3 &b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-inline Vec3 cross(const Vec3 &a, const Vec3 &b) {
-  Vec3 r = {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
-  return r;
+// Bonds are worked on four at a time, one per lane of a GCC vector of doubles: the law is
+// a long chain of dependent operations per bond (two square roots, three divisions), and
+// lanes give the processor independent chains to overlap (measured: 4 lanes beat 2 and 8,
+// and one bond at a time by 1.5x). SSE2 is part of x86-64 itself, so this needs no ISA flag
+// and runs on every x86-64 machine; each lane rounds exactly as the scalar operation does
+// (no FMA, no reassociation), so a bond's result does not depend on its lane.
+typedef double Wide __attribute__((vector_size(32)));  // four lanes, two SSE2 registers
+typedef double Half __attribute__((vector_size(16)));  // __m128d
+const int LANES = sizeof(Wide) / sizeof(double);
+
+inline double lane(const Wide &v, int l) { return v[l]; }
+inline void set_lane(Wide &v, int l, double s) { v[l] = s; }
+
+inline Wide root(const Wide &v) {
+  const Half lo = _mm_sqrt_pd(Half{v[0], v[1]}), hi = _mm_sqrt_pd(Half{v[2], v[3]});
+  return Wide{lo[0], lo[1], hi[0], hi[1]};
 }
-inline Vec3 load(const double *p) { Vec3 r = {p[0], p[1], p[2]}; return r; }
+
+template <class T>
+inline V3<T> operator+(const V3<T> &a, const V3<T> &b) { return V3<T>{a.x + b.x, a.y + b.y, a.z + b.z}; }
+template <class T>
+inline V3<T> operator-(const V3<T> &a, const V3<T> &b) { return V3<T>{a.x - b.x, a.y - b.y, a.z - b.z}; }
+template <class T>
+inline V3<T> operator*(const T &s, const V3<T> &a) { return V3<T>{s * a.x, s * a.y, s * a.z}; }
+template <class T>
+inline T dot(const V3<T> &a, const V3<T> &b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+template <class T>
+inline V3<T> cross(const V3<T> &a, const V3<T> &b) {
+  return V3<T>{a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+inline Vec3 load(const double *p) { return Vec3{p[0], p[1], p[2]}; }
+typedef V3<Wide> WideVec;
+
+inline Vec3 lane(const WideVec &v, int l) { return Vec3{lane(v.x, l), lane(v.y, l), lane(v.z, l)}; }
+inline void set_lane(WideVec &v, int l, const Vec3 &s) {
+  set_lane(v.x, l, s.x);
+  set_lane(v.y, l, s.y);
+  set_lane(v.z, l, s.z);
+}
 inline void add_to(double *p, const Vec3 &a) { p[0] += a.x; p[1] += a.y; p[2] += a.z; }
 inline void subtract_from(double *p, const Vec3 &a) { p[0] -= a.x; p[1] -= a.y; p[2] -= a.z; }
 
@@ -77,15 +111,72 @@ inline void subtract_from(double *p, const Vec3 &a) { p[0] -= a.x; p[1] -= a.y; 
 // it is exactly v - (v.n1)/(1 + n0.n1) (n0 + n1) (two reflections, through the plane
 // normal to n0 + n1 and then the plane normal to n1), which needs neither the axis nor a
 // sine and is a third of the work of Rodrigues' form. Then a turn about n1 with the Cayley
-// coefficients cay_c, cay_s of the angle phi (see apply), which is exactly orthogonal and
+// coefficients cay_c, cay_s of the angle phi (see bond_law), which is exactly orthogonal and
 // needs no libm: sin/cos differ in the last bit between libm's CPU-dependent variants. Its
 // angle 2 atan(phi/2) differs from phi by phi^3/12, 1e-10 relative at phi = 1e-3 rad per step.
-inline Vec3 turned_with_bond(const Vec3 &v, const Vec3 &n0_plus_n1, const Vec3 &n1, double inv_1pc,
-                             double cay_c, double cay_s) {
-  Vec3 r = v - (dot(v, n1) * inv_1pc) * n0_plus_n1;
+inline WideVec turned_with_bond(const WideVec &v, const WideVec &n0_plus_n1, const WideVec &n1,
+                                const Wide &inv_1pc, const Wide &cay_c, const Wide &cay_s) {
+  WideVec r = v - (dot(v, n1) * inv_1pc) * n0_plus_n1;
   // Round-off must not leave a component along the bond.
   r = r - dot(r, n1) * n1;
   return cay_c * r + cay_s * cross(n1, r);
+}
+
+// What the bond law needs of LANES bonds, one per lane, and what it gives back.
+struct BondLanes {
+  WideVec d, va, vb, wa, wb;  // x_b - x_a (nearest image); velocities and spins of a and b
+  Wide frac_a, kn_a, ks_a, ks_j, kn_j2;
+  Wide c_normal, c_shear, c_twist, c_bend;  // damping coefficients, damped runs only
+  Wide fn, mn;  // stored state: read, and written back when advancing
+  WideVec ft, mt, n;
+  Wide len, la, ft_len, mt_len;      // distance, |c - x_a|, |F_t|, |M_t|
+  WideVec force, torque_a, torque_b;  // force on b (a gets -force); torques: b gets +torque_b, a -torque_a
+};
+
+// The bond law of DESIGN.md section 3 on every lane (conventions: top of this file).
+inline void bond_law(BondLanes &s, double dt, bool advance, bool damped) {
+  const Wide len = root(dot(s.d, s.d));
+  const WideVec n = (1.0 / len) * s.d;
+  const Wide la = len * s.frac_a, lb = len - la;  // |c - x_a|, |c - x_b|
+
+  // Velocity of b relative to a at c: v_b + w_b x (c - x_b) - v_a - w_a x (c - x_a),
+  // with c - x_a = la n and c - x_b = -lb n, i.e. v_b - v_a - (lb w_b + la w_a) x n.
+  const WideVec vrel = (s.vb - s.va) - cross(lb * s.wb + la * s.wa, n);
+  const WideVec wrel = s.wb - s.wa;
+  const Wide vn = dot(vrel, n), wn = dot(wrel, n);
+  const WideVec vt = vrel - vn * n, wt = wrel - wn * n;
+
+  if (advance) {
+    // Turn about n by phi = the pair's mean spin about n times dt; t = tan of half the
+    // Cayley angle = phi / 2.
+    const Wide t = 0.25 * (dot(s.wa, n) + dot(s.wb, n)) * dt;
+    const Wide scale = 1.0 / (1.0 + t * t);
+    const Wide cay_c = (1.0 - t * t) * scale, cay_s = 2.0 * t * scale;
+    const Wide inv_1pc = 1.0 / (1.0 + dot(s.n, n));
+    const WideVec n0_plus_n1 = s.n + n;
+    const Wide ks_a_dt = s.ks_a * dt, kn_j2_dt = s.kn_j2 * dt;
+    s.ft = turned_with_bond(s.ft, n0_plus_n1, n, inv_1pc, cay_c, cay_s) - ks_a_dt * vt;
+    s.mt = turned_with_bond(s.mt, n0_plus_n1, n, inv_1pc, cay_c, cay_s) - kn_j2_dt * wt;
+    s.fn = s.fn - vn * s.kn_a * dt;
+    s.mn = s.mn - wn * s.ks_j * dt;
+    s.n = n;
+    s.ft_len = root(dot(s.ft, s.ft));
+    s.mt_len = root(dot(s.mt, s.mt));
+  }
+
+  WideVec force = s.fn * n + s.ft, moment = s.mn * n + s.mt;
+  if (damped) {
+    force = force - (s.c_normal * vn * n + s.c_shear * vt);
+    moment = moment - (s.c_twist * wn * n + s.c_bend * wt);
+  }
+  // The force acts at c on both: torque on b is (c - x_b) x force = -lb n x force, on a
+  // it is (c - x_a) x (-force) = -la n x force.
+  const WideVec n_x_force = cross(n, force);
+  s.force = force;
+  s.torque_b = moment - lb * n_x_force;
+  s.torque_a = la * n_x_force + moment;
+  s.len = len;
+  s.la = la;
 }
 
 bool parse_double(const std::string &s, double &out) {
@@ -266,16 +357,20 @@ int FixBondTomatodem::local_index(int tag) {
   return m;
 }
 
-// Unit vector from atom i to atom j (nearest image) into n; returns their distance.
-inline double FixBondTomatodem::bond_axis(int i, int j, Vec3 &n) {
+// x_j - x_i, nearest image.
+inline Vec3 FixBondTomatodem::separation(int i, int j) {
   double **x = atom->x;
   double d[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
   if (domain->xperiodic || domain->yperiodic || domain->zperiodic) domain->minimum_image(d);
-  const Vec3 dv = load(d);
-  const double len2 = dot(dv, dv);
-  if (!(len2 > 0.0)) error->all(FLERR, "fix tomatodem/bond: bonded atoms at the same position");
-  const double len = std::sqrt(len2);
-  n = (1.0 / len) * dv;
+  return load(d);
+}
+
+// Unit vector from atom i to atom j (nearest image) into n; returns their distance.
+double FixBondTomatodem::bond_axis(int i, int j, Vec3 &n) {
+  const Vec3 d = separation(i, j);
+  const double len = std::sqrt(dot(d, d));
+  if (!(len > 0.0)) error->all(FLERR, "fix tomatodem/bond: bonded atoms at the same position");
+  n = (1.0 / len) * d;
   return len;
 }
 
@@ -315,90 +410,99 @@ void FixBondTomatodem::setup(int) {
 
 void FixBondTomatodem::post_force(int) { apply(true); }
 
-// One pass over the intact bonds in file order: forces are summed in a fixed order, and a
-// bond that breaks is dropped from the list in the same pass (the rest keep their order).
+// One pass over the intact bonds in file order, LANES at a time: forces are summed in a
+// fixed order, and a bond that breaks is dropped from the list in the same pass (the rest
+// keep their order).
 void FixBondTomatodem::apply(bool advance) {
+  const size_t count = bonds_.size();
+  size_t kept = 0;
+  for (size_t k = 0; k < count; k += LANES)
+    step_bonds(k, static_cast<int>(std::min<size_t>(LANES, count - k)), advance, kept);
+  bonds_.resize(kept);
+  if (!damping_coeffs_.empty()) damping_coeffs_.resize(kept);
+}
+
+// Bonds first .. first + used - 1 (used <= LANES): gathered into lanes, the law, then one
+// at a time in order: breakage, forces and torques, and the bond stored at bonds_[kept++].
+// Lanes past `used` repeat the first bond and are dropped.
+void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, size_t &kept) {
   double **x = atom->x, **v = atom->v, **omega = atom->omega;
   double **f = atom->f, **torque = atom->torque;
   const int *tag = atom->tag;
   const int nlocal = atom->nlocal;
-  const double dt = update->dt;
-  const bool stress = criterion_ == STRESS;
   const bool damped = !damping_coeffs_.empty();
 
-  size_t kept = 0;
-  for (size_t k = 0; k < bonds_.size(); k++) {
-    // A local copy: the compiler may then keep the state in registers, since no store
-    // through atom->f or atom->torque can alias it.
-    Bond b = bonds_[k];
-    const Params &p = params_[b.param];
+  Bond b[LANES];
+  BondLanes s;
+  for (int l = 0; l < LANES; l++) {
+    b[l] = bonds_[first + (l < used ? l : 0)];
     // Indices change only when atoms are sorted or exchanged; the tag check catches both
     // (tags are unique among the nlocal atoms) at the cost of two loads.
-    if (b.local[0] >= nlocal || tag[b.local[0]] != b.tag[0]) b.local[0] = local_index(b.tag[0]);
-    if (b.local[1] >= nlocal || tag[b.local[1]] != b.tag[1]) b.local[1] = local_index(b.tag[1]);
-    const int i = b.local[0], j = b.local[1];
+    if (b[l].local[0] >= nlocal || tag[b[l].local[0]] != b[l].tag[0]) b[l].local[0] = local_index(b[l].tag[0]);
+    if (b[l].local[1] >= nlocal || tag[b[l].local[1]] != b[l].tag[1]) b[l].local[1] = local_index(b[l].tag[1]);
+    const int i = b[l].local[0], j = b[l].local[1];
+    const Params &p = params_[b[l].param];
+    set_lane(s.d, l, separation(i, j));
+    set_lane(s.va, l, load(v[i]));
+    set_lane(s.vb, l, load(v[j]));
+    set_lane(s.wa, l, load(omega[i]));
+    set_lane(s.wb, l, load(omega[j]));
+    set_lane(s.frac_a, l, b[l].frac_a);
+    set_lane(s.kn_a, l, p.kn_a);
+    set_lane(s.ks_a, l, p.ks_a);
+    set_lane(s.ks_j, l, p.ks_j);
+    set_lane(s.kn_j2, l, p.kn_j2);
+    set_lane(s.fn, l, b[l].fn);
+    set_lane(s.mn, l, b[l].mn);
+    set_lane(s.ft, l, b[l].ft);
+    set_lane(s.mt, l, b[l].mt);
+    set_lane(s.n, l, b[l].n);
+    if (damped) {
+      const Damping &c = damping_coeffs_[first + (l < used ? l : 0)];
+      set_lane(s.c_normal, l, c.normal);
+      set_lane(s.c_shear, l, c.shear);
+      set_lane(s.c_twist, l, c.twist);
+      set_lane(s.c_bend, l, c.bend);
+    }
+  }
 
-    Vec3 n;
-    const double len = bond_axis(i, j, n);
-    const double la = len * b.frac_a, lb = len - la;  // |c - x_a|, |c - x_b|
+  bond_law(s, update->dt, advance, damped);
 
-    // Velocity of b relative to a at c: v_b + w_b x (c - x_b) - v_a - w_a x (c - x_a),
-    // with c - x_a = la n and c - x_b = -lb n, i.e. v_b - v_a - (lb w_b + la w_a) x n.
-    const Vec3 wa = load(omega[i]), wb = load(omega[j]);
-    const Vec3 vrel = (load(v[j]) - load(v[i])) - cross(lb * wb + la * wa, n);
-    const Vec3 wrel = wb - wa;
-    const double vn = dot(vrel, n), wn = dot(wrel, n);
-    const Vec3 vt = vrel - vn * n, wt = wrel - wn * n;
-
+  for (int l = 0; l < used; l++) {
+    Bond &bl = b[l];
+    const int i = bl.local[0], j = bl.local[1];
+    const double len = lane(s.len, l);
+    if (!(len > 0.0)) error->all(FLERR, "fix tomatodem/bond: bonded atoms at the same position");
     if (advance) {
-      // Turn about n by phi = the pair's mean spin about n times dt; t = tan of half the
-      // Cayley angle = phi / 2.
-      const double t = 0.25 * (dot(wa, n) + dot(wb, n)) * dt;
-      const double scale = 1.0 / (1.0 + t * t);
-      const double cay_c = (1.0 - t * t) * scale, cay_s = 2.0 * t * scale;
-      const double inv_1pc = 1.0 / (1.0 + dot(b.n, n));
-      const Vec3 n0_plus_n1 = b.n + n;
-      b.ft = turned_with_bond(b.ft, n0_plus_n1, n, inv_1pc, cay_c, cay_s) - (p.ks_a * dt) * vt;
-      b.mt = turned_with_bond(b.mt, n0_plus_n1, n, inv_1pc, cay_c, cay_s) - (p.kn_j2 * dt) * wt;
-      b.fn -= vn * p.kn_a * dt;
-      b.mn -= wn * p.ks_j * dt;
-      b.n = n;
-
-      double sigma = -b.fn * p.inv_area;
-      double tau = std::sqrt(dot(b.ft, b.ft)) * p.inv_area;
-      if (stress) {
-        sigma += std::sqrt(dot(b.mt, b.mt)) * p.bend_stress;
-        tau += std::fabs(b.mn) * p.twist_stress;
+      bl.fn = lane(s.fn, l);
+      bl.mn = lane(s.mn, l);
+      bl.ft = lane(s.ft, l);
+      bl.mt = lane(s.mt, l);
+      bl.n = lane(s.n, l);
+      const Params &p = params_[bl.param];
+      double sigma = -bl.fn * p.inv_area;
+      double tau = lane(s.ft_len, l) * p.inv_area;
+      if (criterion_ == STRESS) {
+        sigma += lane(s.mt_len, l) * p.bend_stress;
+        tau += std::fabs(bl.mn) * p.twist_stress;
       }
       const bool by_sigma = sigma > p.sigma_max, by_tau = tau > p.tau_max;
-      const bool by_gap = len > b.gap_max;
+      const bool by_gap = len > bl.gap_max;
       if (by_sigma || by_tau || by_gap) {
         nbroken_type_[p.type - 1]++;
-        log_break(b, load(x[i]) + la * n, sigma, tau,
+        log_break(bl, load(x[i]) + lane(s.la, l) * bl.n, sigma, tau,
                   by_sigma && by_tau ? "sigma+tau" : by_sigma ? "sigma" : by_tau ? "tau" : "separation");
         continue;
       }
     }
-
-    Vec3 force = b.fn * n + b.ft, moment = b.mn * n + b.mt;
-    if (damped) {
-      const Damping &c = damping_coeffs_[k];
-      force = force - (c.normal * vn * n + c.shear * vt);
-      moment = moment - (c.twist * wn * n + c.bend * wt);
-      damping_coeffs_[kept] = c;
-    }
-
-    // The force acts at c on both: torque on b is (c - x_b) x force = -lb n x force, on a
-    // it is (c - x_a) x (-force) = -la n x force.
-    const Vec3 n_x_force = cross(n, force);
+    const Vec3 force = lane(s.force, l);
     add_to(f[j], force);
     subtract_from(f[i], force);
-    add_to(torque[j], moment - lb * n_x_force);
-    subtract_from(torque[i], la * n_x_force + moment);
-    bonds_[kept++] = b;
+    add_to(torque[j], lane(s.torque_b, l));
+    subtract_from(torque[i], lane(s.torque_a, l));
+    if (damped) damping_coeffs_[kept] = damping_coeffs_[first + l];
+    bonds_[kept++] = bl;
   }
-  bonds_.resize(kept);
-  if (damped) damping_coeffs_.resize(kept);
 }
 
 void FixBondTomatodem::log_break(const Bond &b, const Vec3 &at, double sigma, double tau,

@@ -34,11 +34,14 @@ class FixBondTomatodem : public Fix {
 
   static const int MAX_TYPES = 8;
 
-  // Three scalars rather than double[3]: at -O2 GCC keeps these in registers, where
-  // small arrays indexed in loops stay in memory (measured: a third fewer instructions).
-  struct Vec3 {
-    double x, y, z;
+  // Three named components rather than T[3]: at -O2 GCC keeps these in registers, where
+  // small arrays indexed in loops stay in memory. T is double, or a vector of doubles
+  // holding one bond per lane (fix_bond_tomatodem.cpp).
+  template <class T>
+  struct V3 {
+    T x, y, z;
   };
+  typedef V3<double> Vec3;
 
  private:
   // Constants shared by every bond with the same line in the bond file (type, k_n, k_s,
@@ -77,9 +80,11 @@ class FixBondTomatodem : public Fix {
   enum Criterion { STRESS, FORCE };
 
   void read_bond_file(const char *path);
+  Vec3 separation(int i, int j);
   double bond_axis(int i, int j, Vec3 &n);
   void place_bonds();
   void apply(bool advance);
+  void step_bonds(size_t first, int used, bool advance, size_t &kept);
   void log_break(const Bond &b, const Vec3 &at, double sigma, double tau, const char *which);
   int local_index(int tag);
 

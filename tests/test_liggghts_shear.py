@@ -95,3 +95,18 @@ def test_a_deck_holds_only_numbers_and_fixed_words(tmp_path):
     deck = (out / "deck.lmp").read_text()
     assert "shell" not in deck and "python" not in deck
     assert "paper-enhanced" not in deck  # not even the case's own name reaches the deck
+
+
+def test_same_case_and_seed_give_the_same_decks_and_the_same_result(tmp_path):
+    """Two independent stores, two packings, two solver runs: byte-identical decks and outputs."""
+    small = CASE.with_values({"fidelity.segment_length_m": 2e-3, "fidelity.speedup": 2000.0})
+    folders = []
+    for name in ("a", "b"):
+        store = tmp_path / name
+        request = shear_request(small, "liggghts", PackingCache(store).specimen(small))
+        (result,) = run_all(store, [request], jobs=1, progress=False)
+        assert result.ok, result.reason
+        folders.append(result.folder)
+    for name in ("deck.lmp", "particles.data", "bonds.txt", "blade.stl", "anvil.stl", "run.json",
+                 "history.txt", "breaks.csv"):
+        assert (folders[0] / name).read_bytes() == (folders[1] / name).read_bytes(), name

@@ -22,10 +22,12 @@ META_FILE = "run.json"
 
 
 def run_meta(case, specimen, timestep: dict, rig) -> dict:
-    """What a reader needs to turn solver steps into test time, written beside every deck."""
+    """What a reader needs to turn solver steps into test time, written beside every deck.
+
+    Only what decides the result belongs here: the file is part of the run's content address,
+    so a case's name or description must not make two identical runs look different (the
+    run store's label says which case asked for a run)."""
     return {
-        "case_name": case.meta.name,
-        "case_digest": case.digest,
         "specimen_digest": specimen.digest(),
         "particles": int(len(specimen.radii)),
         "bonds": int(len(specimen.bonds)),

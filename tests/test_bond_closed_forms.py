@@ -18,7 +18,7 @@ from tomatodem.solvers.twobody_scenarios import run_two_particle
 
 pytestmark = pytest.mark.solver
 
-SOLVERS = ["liggghts"]
+SOLVERS = ["liggghts", "yade"]
 REL = 0.01
 
 
@@ -196,7 +196,7 @@ DAMPED_MODES = {
 }
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", ["liggghts"])  # YADE's CohFrict law has no viscous bond damping
 @pytest.mark.parametrize("mode", DAMPED_MODES)
 def test_damping_adds_the_stated_viscous_term(solver, mode, tmp_path):
     """At constant imposed rate the damping term is a constant offset on the elastic line:

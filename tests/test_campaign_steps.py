@@ -1,7 +1,5 @@
 """The pure steps of the campaign against hand computations."""
 
-import numpy as np
-import pandas as pd
 import pytest
 
 from tomatodem.campaign.steps import (MIN_FRACTION_OF_CENTRE, ascent_step, bracket, centre_replicate_index,

@@ -9,7 +9,6 @@ any speed-up, either solver and the measured test share one axis.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -65,19 +64,23 @@ def from_steps(meta: dict, step, force_N, bonds_intact, kinetic_energy_J) -> His
     return History(table=table, meta=meta)
 
 
-def check_sane(history: History, max_force_N: float = 1e4) -> None:
-    """Refuse a history that cannot be a shear test: empty, non-finite or exploding."""
-    t = history.table
-    if t.empty:
-        raise SolverError("the run wrote no history samples")
-    for col in ("force_N", "kinetic_energy_J"):
-        values = t[col].to_numpy(float)
-        if not np.all(np.isfinite(values)):
-            first = int(np.argmax(~np.isfinite(values)))
-            raise SolverError(f"blow-up: {col} is not finite from sample {first} (t = {t['time_s'].iloc[first]:.4g} s)")
-    peak = float(np.abs(t["force_N"]).max())
-    if peak > max_force_N or not math.isfinite(peak):
-        raise SolverError(f"blow-up: |force_N| reaches {peak:.4g} N (> {max_force_N:g} N)")
+def read_samples(directory: Path, name: str, delimiter: str | None = None) -> tuple[dict, np.ndarray]:
+    """The run's metadata and its sample table (first line: column titles), refusing a run
+    that wrote none. Blow-ups are judged by the runner (``runner.core.check_history``)."""
+    directory = Path(directory)
+    path = directory / name
+    if not path.exists():
+        raise SolverError(f"{path} is missing: the run did not write its history")
+    data = np.loadtxt(path, delimiter=delimiter, skiprows=1, ndmin=2)
+    if data.size == 0:
+        raise SolverError(f"{path} holds no samples")
+    return read_meta(directory), data
+
+
+def read_breaks(directory: Path, name: str) -> pd.DataFrame:
+    """Bond break events (CSV), empty when the run wrote none."""
+    path = Path(directory) / name
+    return pd.read_csv(path) if path.exists() else pd.DataFrame()
 
 
 def save_csv(history: History, path: Path) -> None:

@@ -44,6 +44,6 @@ def calibrate(case_name, traditional_case, solver, fidelity, jobs, target_from, 
     emit({"report": summary["report"], "optimum": summary["surface"]["optimum"],
           "optimised_force_N": val["optimised_force_N"], "target_N": config.target_N,
           "optimised_error_pct": val["optimised_error_pct"], "runs": summary["runs"]}, as_json,
-         text=(f"optimum: " + ", ".join(f"{k} = {v:.4g}" for k, v in summary["surface"]["optimum"].items())
+         text=("optimum: " + ", ".join(f"{k} = {v:.4g}" for k, v in summary["surface"]["optimum"].items())
                + f"\nvalidation: {val['optimised_force_N']:.4g} N against {config.target_N:g} N "
                f"({val['optimised_error_pct']:.2f} %)\nreport: {summary['report']}"))

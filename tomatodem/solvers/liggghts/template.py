@@ -104,22 +104,12 @@ class LiggghtsTemplate:
         return files
 
     def read(self, directory: Path) -> History:
-        directory = Path(directory)
-        meta = hist.read_meta(directory)
-        path = directory / HISTORY_FILE
-        if not path.exists():
-            raise SolverError(f"{path} is missing: the run did not start its output")
-        data = np.loadtxt(path, skiprows=1, ndmin=2)  # line 1: fix print's title
-        if data.size == 0:
-            raise SolverError(f"{path} holds no samples")
+        meta, data = hist.read_samples(directory, HISTORY_FILE)
         atoms = data[:, 4]
         if np.any(atoms != meta["particles"]):
             raise SolverError(f"particles lost: {meta['particles']} at start, {int(atoms.min())} at the end")
-        history = hist.from_steps(meta, data[:, 0], data[:, 1], data[:, 2], data[:, 3])
-        hist.check_sane(history)
-        return history
+        return hist.from_steps(meta, data[:, 0], data[:, 1], data[:, 2], data[:, 3])
 
     @staticmethod
     def read_breaks(directory: Path) -> pd.DataFrame:
-        path = Path(directory) / BREAKS_FILE
-        return pd.read_csv(path) if path.exists() else pd.DataFrame()
+        return hist.read_breaks(directory, BREAKS_FILE)

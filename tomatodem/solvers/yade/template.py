@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from ... import history as hist
-from ...errors import CaseError, SolverError
+from ...errors import CaseError
 from ...rig import build_rig
 from ...timestep import time_step
 from ..base import History
@@ -119,22 +119,12 @@ class YadeTemplate:
         return ["particles.npy", "bonds.npy", "blade.npy", "anvil.npy", SCRIPT, hist.write_meta(directory, meta)]
 
     def read(self, directory: Path) -> History:
-        directory = Path(directory)
-        meta = hist.read_meta(directory)
-        path = directory / HISTORY_FILE
-        if not path.exists():
-            raise SolverError(f"{path} is missing: the run did not finish")
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        if data.size == 0:
-            raise SolverError(f"{path} holds no samples")
-        history = hist.from_steps(meta, data[:, 0], data[:, 1], data[:, 2], data[:, 3])
-        hist.check_sane(history)
-        return history
+        meta, data = hist.read_samples(directory, HISTORY_FILE, delimiter=",")
+        return hist.from_steps(meta, data[:, 0], data[:, 1], data[:, 2], data[:, 3])
 
     @staticmethod
     def read_breaks(directory: Path) -> pd.DataFrame:
-        path = Path(directory) / BREAKS_FILE
-        return pd.read_csv(path) if path.exists() else pd.DataFrame()
+        return hist.read_breaks(directory, BREAKS_FILE)
 
 
 TEMPLATE = YadeTemplate()

@@ -5,7 +5,9 @@
 # bit-identical results on every x86-64 machine of the same kind (no FMA contraction,
 # no ISA-dependent vectorisation, IEEE semantics kept). Sources are compiled by bare
 # name from their own folder so no checkout path ends up in the binary (__FILE__ in
-# error messages): two checkouts of one commit build the same bytes.
+# error messages): two checkouts of one commit build the same bytes. -Wno-psabi: GCC notes
+# that 32-byte vectors would be passed differently under AVX; the fix's vectors never leave
+# its own file.
 
 ROOT     := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))/../..)
 BUILD    := $(ROOT)/build

@@ -423,7 +423,8 @@ void FixBondTomatodem::apply(bool advance) {
 }
 
 // Bonds first .. first + used - 1 (used <= LANES): gathered into lanes, the law, then one
-// at a time in order: breakage, forces and torques, and the bond stored at bonds_[kept++].
+// at a time in order: breakage, forces and torques, and the bond moved to bonds_[kept++]
+// (kept < first + l only after a bond broke in this pass).
 // Lanes past `used` repeat the first bond and are dropped.
 void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, size_t &kept) {
   double **x = atom->x, **v = atom->v, **omega = atom->omega;
@@ -432,31 +433,30 @@ void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, size_t &
   const int nlocal = atom->nlocal;
   const bool damped = !damping_coeffs_.empty();
 
-  Bond b[LANES];
   BondLanes s;
   for (int l = 0; l < LANES; l++) {
-    b[l] = bonds_[first + (l < used ? l : 0)];
+    Bond &b = bonds_[first + (l < used ? l : 0)];
     // Indices change only when atoms are sorted or exchanged; the tag check catches both
     // (tags are unique among the nlocal atoms) at the cost of two loads.
-    if (b[l].local[0] >= nlocal || tag[b[l].local[0]] != b[l].tag[0]) b[l].local[0] = local_index(b[l].tag[0]);
-    if (b[l].local[1] >= nlocal || tag[b[l].local[1]] != b[l].tag[1]) b[l].local[1] = local_index(b[l].tag[1]);
-    const int i = b[l].local[0], j = b[l].local[1];
-    const Params &p = params_[b[l].param];
+    if (b.local[0] >= nlocal || tag[b.local[0]] != b.tag[0]) b.local[0] = local_index(b.tag[0]);
+    if (b.local[1] >= nlocal || tag[b.local[1]] != b.tag[1]) b.local[1] = local_index(b.tag[1]);
+    const int i = b.local[0], j = b.local[1];
+    const Params &p = params_[b.param];
     set_lane(s.d, l, separation(i, j));
     set_lane(s.va, l, load(v[i]));
     set_lane(s.vb, l, load(v[j]));
     set_lane(s.wa, l, load(omega[i]));
     set_lane(s.wb, l, load(omega[j]));
-    set_lane(s.frac_a, l, b[l].frac_a);
+    set_lane(s.frac_a, l, b.frac_a);
     set_lane(s.kn_a, l, p.kn_a);
     set_lane(s.ks_a, l, p.ks_a);
     set_lane(s.ks_j, l, p.ks_j);
     set_lane(s.kn_j2, l, p.kn_j2);
-    set_lane(s.fn, l, b[l].fn);
-    set_lane(s.mn, l, b[l].mn);
-    set_lane(s.ft, l, b[l].ft);
-    set_lane(s.mt, l, b[l].mt);
-    set_lane(s.n, l, b[l].n);
+    set_lane(s.fn, l, b.fn);
+    set_lane(s.mn, l, b.mn);
+    set_lane(s.ft, l, b.ft);
+    set_lane(s.mt, l, b.mt);
+    set_lane(s.n, l, b.n);
     if (damped) {
       const Damping &c = damping_coeffs_[first + (l < used ? l : 0)];
       set_lane(s.c_normal, l, c.normal);
@@ -469,7 +469,7 @@ void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, size_t &
   bond_law(s, update->dt, advance, damped);
 
   for (int l = 0; l < used; l++) {
-    Bond &bl = b[l];
+    Bond &bl = bonds_[first + l];  // updated in place, then moved down over broken ones
     const int i = bl.local[0], j = bl.local[1];
     const double len = lane(s.len, l);
     if (!(len > 0.0)) error->all(FLERR, "fix tomatodem/bond: bonded atoms at the same position");
@@ -500,8 +500,11 @@ void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, size_t &
     subtract_from(f[i], force);
     add_to(torque[j], lane(s.torque_b, l));
     subtract_from(torque[i], lane(s.torque_a, l));
-    if (damped) damping_coeffs_[kept] = damping_coeffs_[first + l];
-    bonds_[kept++] = bl;
+    if (kept != first + l) {
+      bonds_[kept] = bl;
+      if (damped) damping_coeffs_[kept] = damping_coeffs_[first + l];
+    }
+    kept++;
   }
 }
 

@@ -140,6 +140,18 @@ def _executor(backend: str, jobs: int, scheduler):
     return DaskExecutor(scheduler, jobs)
 
 
+def _check_solver_unchanged(request: RunRequest, store: RunStore, rid: str) -> None:
+    """Refuse to start a run whose solver build changed after its id was computed: its result
+    would be stored under the id of a build that did not produce it (seen when the launcher is
+    rebuilt while a campaign is queued). Starting again computes ids for the new build."""
+    now = dict(request.profile.identity())
+    if now != dict(request.identity):
+        store.release(rid)
+        changed = sorted(k for k in set(now) | set(request.identity) if now.get(k) != request.identity.get(k))
+        raise SolverError(f"the {request.solver} build changed since these runs were requested "
+                          f"({', '.join(changed)}); nothing was run under the old ids: start again")
+
+
 def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, jobs: int | None = None,
             backend: str = "local", scheduler: Any = None, features: Callable | None = None,
             progress: bool = True, allow_failed: bool = False, rerun_failed: bool = False,
@@ -219,6 +231,7 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
                 elif action == "wait":
                     waiting[rid] = now + _WAIT_RECHECK_S
                 else:
+                    _check_solver_unchanged(by_id[rid], store, rid)
                     if executor is None:
                         executor = _executor(backend, jobs, scheduler)
                     workdir = store.new_workdir(rid)

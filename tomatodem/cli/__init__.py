@@ -21,6 +21,7 @@ _COMMANDS = [
     ("diagnose", "diagnose"),
     ("calibrate", "calibrate"),
     ("check", "check"),
+    ("compare", "compare"),
 ]
 
 

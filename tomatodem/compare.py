@@ -1,0 +1,245 @@
+"""Cross-solver comparison: the same specimen and shear test on LIGGGHTS and YADE.
+
+Pure functions on what two finished runs left behind (history tables, break events, the
+store's timings, run.json): per-feature differences, whole-curve RMSE (``checks.curve_change``),
+bonds broken per bond type over time, and cost per particle-step. ``tomatodem compare`` runs
+the two requests and writes the report (``tomatodem/cli/compare.py``, ``docs/compare.md``).
+
+Two modes:
+
+* ``native``: the case as given, each solver with its own best model of the paper's physics.
+* ``matched``: the case with the overrides of ``MATCHED``, which leave only the contact law and
+  breakage rules both solvers implement with the same equations. What still differs is listed in
+  ``MODEL_DIFFERENCES`` (``matched=False`` rows: the case cannot set them).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .checks import curve_change
+from .errors import CaseError
+from .features import FEATURE_UNITS, features
+
+SOLVERS = ("liggghts", "yade")   # the first is the reference of every difference
+MODES = ("matched", "native")
+
+# Rolling friction "off" for both solvers. Not 0: YADE's Mindlin law caps its rolling spring at
+# eta * R_mean * F_n only when that cap is > 0, so eta = 0 leaves an *unlimited* elastic rolling
+# spring (stiffness krot from the template), while LIGGGHTS's cdt model at 0 applies no torque.
+# At 1e-9 both apply a torque of at most 1e-9 R F_n, i.e. none.
+ROLLING_OFF = 1e-9
+
+# (field, value, why): the matched-mode case is case.with_values of these.
+MATCHED = (
+    ("bonds.criterion", "force",
+     "YADE's CohFrict law breaks a bond on tension or shear force only, never on a moment; the "
+     "stress criterion exists in YADE only as a Python check every CHECK_EVERY steps"),
+    ("bonds.break_on_separation", True,
+     "EDEM's contact rule (what breaks bonds at the paper's values); both solvers implement it"),
+    ("bonds.damping_ratio", 0.0, "YADE's CohFrict law has no viscous bond damping (the YADE template refuses it)"),
+    ("contact.stem_stem.rolling_friction", ROLLING_OFF,
+     "LIGGGHTS: constant directional torque (cdt) with the pair's reduced radius; YADE: an "
+     "elastic-plastic rolling spring capped at eta*R_mean*F_n, one eta for every contact"),
+    ("contact.stem_steel.rolling_friction", ROLLING_OFF, "as above (YADE takes only the stem-stem value)"),
+    ("contact.stem_stem.restitution", 1.0,
+     "the contact damping differs: LIGGGHTS damps at 2 sqrt(5/6) beta(e) sqrt(m k) with "
+     "beta = -ln e / sqrt(ln^2 e + pi^2) (ratio 0.249 at e = 0.41), YADE at the Thornton (2013) fit "
+     "(ratio 0.313 at e = 0.41); e = 1 is the only value where both are the same (no damping)"),
+    ("contact.stem_steel.restitution", 1.0, "as above (ratio 0.191 against 0.225 at e = 0.51)"),
+)
+
+# Every model-form difference between the two decks (templates/liggghts/shear.lmp.j2 with
+# fix tomatodem/bond, templates/yade/shear.py.j2 with bonds.py.j2). ``matched``: whether the
+# matched mode's overrides remove it.
+MODEL_DIFFERENCES = (
+    {"aspect": "bond breakage criterion",
+     "liggghts": "stress (EDEM: force + moment terms) or force, checked every step in the fix",
+     "yade": "tension/shear force limits every step in CohFrict; the moment terms of the stress "
+             "criterion only in a Python check every CHECK_EVERY = 50 steps (a bond let go up to 49 steps late)",
+     "matched": True},
+    {"aspect": "separation breakage (contact spheres part)",
+     "liggghts": "centre distance tested every step",
+     "yade": "tested by a Python pass every CHECK_EVERY = 50 steps, only for bonds the last check found "
+             "within 10 % of parting (PARTING_MARGIN): a bond keeps pulling up to 49 steps past parting",
+     "matched": False},
+    {"aspect": "bond damping",
+     "liggghts": "optional viscous damping per bond mode (bonds.damping_ratio)",
+     "yade": "none (refused)", "matched": True},
+    {"aspect": "bond state integration",
+     "liggghts": "all four springs incremental at the radius-split contact point on the centre line, "
+                 "stored vectors turned with the bond (two reflections + Cayley turn about n)",
+     "yade": "CohFrict: normal force total form kn (unp - penetration); shear and moments incremental "
+             "(useIncrementalForm) at ScGeom6D's contact point r1 - penetration/2 from body 1",
+     "matched": False},
+    {"aspect": "contact of two bonded particles that overlap",
+     "liggghts": "the pair style's full Hertz-Mindlin acts besides the bond (as in EDEM)",
+     "yade": "one interaction per pair: the bond's normal spring gets a constant linear stiffness (Hertz "
+             "secant at 2 % overlap) added, switched on/off by the check every CHECK_EVERY steps",
+     "matched": False},
+    {"aspect": "normal contact damping (Hertz-Mindlin)",
+     "liggghts": "2 sqrt(5/6) beta sqrt(m* S_n), beta = -ln e/sqrt(ln^2 e + pi^2): ratio 0.249 (e 0.41), 0.191 (e 0.51); "
+                 "tensile (attractive) damping force allowed",
+     "yade": "Thornton (2013) fit of betan(e): ratio 0.313 (e 0.41), 0.225 (e 0.51); the normal force is "
+             "clipped at zero (no attraction)",
+     "matched": True},
+    {"aspect": "tangential contact damping",
+     "liggghts": "same ratio as normal, on 8 G* sqrt(R* delta); included while sliding",
+     "yade": "betas = betan; dropped while the contact slides",
+     "matched": True},
+    {"aspect": "sphere-wall (blade, anvil) Hertz radius",
+     "liggghts": "R* = r (mesh wall as a flat surface)",
+     "yade": "Ig2_Facet_Sphere_ScGeom: R* = 2r/3, so the blade/anvil contact is 18 % softer "
+             "(kno 0.816 x; measured on YADE 2023.02a)",
+     "matched": False},
+    {"aspect": "rolling friction model",
+     "liggghts": "cdt: constant torque mu_r F_n R* against the relative spin, R* = r1 r2/(r1+r2) (r on a wall), "
+                 "per type pair (stem-stem 0.24, stem-steel 0.28)",
+     "yade": "Mindlin moment law: elastic spring krot (stiffest the time step allows) capped at "
+             "eta R_mean F_n, R_mean = (r1+r2)/2 (twice LIGGGHTS's arm for equal spheres; 1.5 r on a facet), "
+             "one eta (the stem-stem value) for every contact; eta = 0 means no cap, not no torque",
+     "matched": True},
+    {"aspect": "container",
+     "liggghts": "closed box of primitive Hertz walls (a lost particle would fail the run)",
+     "yade": "none (a thrown fragment flies freely)", "matched": False},
+    {"aspect": "time integration",
+     "liggghts": "nve/sphere velocity Verlet", "yade": "NewtonIntegrator leap-frog (no numerical damping)",
+     "matched": False},
+)
+
+# Compared features, in report order (features.FEATURE_UNITS has their units).
+COMPARED = ("first_peak_force_N", "first_peak_displacement_m", "first_peak_time_s",
+            "max_force_N", "max_force_displacement_m", "max_force_time_s",
+            "initial_slope_N_m", "work_J", "bonds_broken")
+CUT_PEAK = ("cut_peak_force_N", "cut_peak_displacement_m", "cut_peak_time_s")
+UNITS = {**FEATURE_UNITS, "cut_peak_force_N": "N", "cut_peak_displacement_m": "m", "cut_peak_time_s": "s"}
+
+
+def mode_case(case, mode: str):
+    """(the case the mode runs, [(field, value, why), ...] the overrides it applied)."""
+    if mode == "native":
+        return case, []
+    if mode == "matched":
+        return case.with_values({field: value for field, value, _ in MATCHED}), list(MATCHED)
+    raise CaseError("mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
+
+
+def cut_phase_end_m(case) -> float:
+    """Blade travel at which the cut phase ends: the blade edge one largest-particle diameter above
+    the anvil top (the stem lies on the anvil). From there the last particles are pinched between
+    edge and slot, which the README measures to be stochastic (it occurs in some runs, not others)."""
+    largest = max(case.get(f"layers.{name}.particle_diameter_m") for name in case.layer_names)
+    return case.test.initial_gap_m + case.stem.diameter_m - largest
+
+
+def cut_peak(table: pd.DataFrame, end_m: float) -> dict:
+    """The largest smoothed force of the cut phase (travel <= end_m) and where it occurs: the
+    paper's *first peak*, free of the final pinch's spike (which would also raise the prominence
+    threshold the whole curve's peak finder uses)."""
+    part = table[table["displacement_m"] <= end_m]
+    f = features(part) if len(part) > 2 else {}
+    return {"cut_peak_force_N": f.get("max_force_N", float("nan")),
+            "cut_peak_displacement_m": f.get("max_force_displacement_m", float("nan")),
+            "cut_peak_time_s": f.get("max_force_time_s", float("nan"))}
+
+
+def feature_differences(reference: dict, other: dict, names=COMPARED + CUT_PEAK) -> list[dict]:
+    """One row per feature: both values, other - reference, and that relative to |reference| (%)."""
+    rows = []
+    for name in names:
+        a, b = float(reference.get(name, math.nan)), float(other.get(name, math.nan))
+        diff = b - a
+        rel = 100.0 * diff / abs(a) if a and math.isfinite(a) else math.nan
+        rows.append({"feature": name, "unit": UNITS.get(name, ""), SOLVERS[0]: a, SOLVERS[1]: b,
+                     "difference": diff, "relative_pct": rel})
+    return rows
+
+
+def curve_rmse(reference: pd.DataFrame, other: pd.DataFrame, end_m: float | None = None) -> dict:
+    """Whole-curve RMSE on blade travel (checks.curve_change: same smoothing and grid), in N and
+    in % of the reference's largest smoothed force."""
+    change = curve_change(reference, other, end_m=end_m)
+    return {"rmse_N": change["rms_change_pct"] / 100.0 * change["reference_peak_N"],
+            "rmse_pct_of_reference_peak": change["rms_change_pct"], "reference_peak_N": change["reference_peak_N"],
+            "other_peak_N": change["other_peak_N"], "end_m": end_m}
+
+
+def breaks_over_time(events: pd.DataFrame, meta: dict, type_names, times_s) -> pd.DataFrame:
+    """Bonds broken by each time in ``times_s`` (physical test time), per bond type.
+
+    ``events``: one row per break with columns ``step`` and ``type`` (0-based bond type index).
+    A step maps to physical time as in ``history.from_steps``."""
+    per_step = meta["dt_s"] * meta["blade_velocity_m_s"] / meta["test_speed_m_s"]
+    t_break = events["step"].to_numpy(float) * per_step if len(events) else np.zeros(0)
+    kinds = events["type"].to_numpy(int) if len(events) else np.zeros(0, int)
+    times = np.asarray(times_s, float)
+    out = {"time_s": times}
+    for k, name in enumerate(type_names):
+        out[name] = np.searchsorted(np.sort(t_break[kinds == k]), times, side="right")
+    out["total"] = np.searchsorted(np.sort(t_break), times, side="right")
+    return pd.DataFrame(out)
+
+
+def break_events(solver: str, folder: Path) -> pd.DataFrame:
+    """A run folder's breaks.csv as (step, type 0-based, criterion). LIGGGHTS's fix logs the bond
+    type (1-based); YADE's script logs the bond's row in bonds.npy, whose bond_type is 0-based."""
+    folder = Path(folder)
+    path = folder / "breaks.csv"
+    if not path.exists():
+        return pd.DataFrame({"step": [], "type": [], "criterion": []})
+    raw = pd.read_csv(path)
+    if solver == "liggghts":
+        kinds = raw["type"].to_numpy(int) - 1
+    elif solver == "yade":
+        table = np.load(folder / "bonds.npy", allow_pickle=False)
+        kinds = table["bond_type"][raw["bond"].to_numpy(int)] if len(raw) else np.zeros(0, int)
+    else:
+        raise CaseError("solver", f"expected one of {', '.join(SOLVERS)}, got {solver!r}")
+    return pd.DataFrame({"step": raw["step"].to_numpy(np.int64), "type": np.asarray(kinds, int),
+                         "criterion": raw["criterion"].astype(str).to_numpy()})
+
+
+def cost(store_row: dict, meta: dict) -> dict:
+    """Run cost per particle-step from the store's timings (the solver process: set-up included)
+    and run.json's particles x steps."""
+    particle_steps = float(meta["particles"]) * float(meta["n_steps"])
+    out = {"particles": int(meta["particles"]), "steps": int(meta["n_steps"]), "particle_steps": particle_steps}
+    for key in ("wall_s", "cpu_s"):
+        seconds = store_row.get(key)
+        out[key] = seconds
+        out[key.replace("_s", "_us_per_particle_step")] = (
+            1e6 * seconds / particle_steps if seconds is not None else math.nan)
+    return out
+
+
+def breaks_summary(events: pd.DataFrame, history: pd.DataFrame, type_names) -> dict:
+    """Final counts per type and per criterion, and the history's own count (bonds_intact) to
+    check the event log against."""
+    intact = history["bonds_intact"].to_numpy()
+    return {"by_type": {name: int((events["type"] == k).sum()) for k, name in enumerate(type_names)},
+            "by_criterion": {str(c): int(n) for c, n in events["criterion"].value_counts().sort_index().items()},
+            "logged": int(len(events)), "from_bonds_intact": int(intact[0] - intact[-1])}
+
+
+def compare(histories: dict, events: dict, metas: dict, store_rows: dict, case) -> dict:
+    """Everything the report says, from both runs' outputs (dicts keyed by solver name)."""
+    ref, oth = SOLVERS
+    end = cut_phase_end_m(case)
+    feats = {s: {**features(histories[s]), **cut_peak(histories[s], end)} for s in SOLVERS}
+    span = max(float(h["time_s"].max()) for h in histories.values())
+    grid = np.linspace(0.0, span, 41)
+    names = case.bond_type_names
+    return {
+        "cut_phase_end_m": end,
+        "features": feats,
+        "differences": feature_differences(feats[ref], feats[oth]),
+        "rmse": {"whole_curve": curve_rmse(histories[ref], histories[oth]),
+                 "cut_phase": curve_rmse(histories[ref], histories[oth], end_m=end)},
+        "breaks": {s: breaks_summary(events[s], histories[s], names) for s in SOLVERS},
+        "breaks_over_time": {s: breaks_over_time(events[s], metas[s], names, grid) for s in SOLVERS},
+        "cost": {s: cost(store_rows[s], metas[s]) for s in SOLVERS},
+    }

@@ -1,0 +1,95 @@
+"""`tomatodem compare --mode matched` on a small stem: both real solvers, one specimen.
+
+One command run (module fixture: LIGGGHTS ~7 s and YADE ~20 s side by side) serves every test.
+The comparison target is the *cut peak* (docs/compare.md): the largest force while the blade cuts,
+before its edge pinches the last particles against the anvil, which is stochastic.
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tomatodem import compare as cmp
+from tomatodem.case import dump_toml, load_case
+
+pytestmark = pytest.mark.solver
+
+TOMATODEM = Path(sys.executable).with_name("tomatodem")
+SMALL = load_case("paper-enhanced").with_values({"fidelity.segment_length_m": 3e-3, "fidelity.speedup": 1000.0})
+TOLERANCE_PCT = 5.0
+
+
+def case_file(folder: Path, case) -> Path:
+    doc = case.to_dict()
+    for layer in doc["layers"].values():
+        layer.pop("inner_radius_m")   # derived; a case file must not carry it
+    path = folder / "small.toml"
+    path.write_text(dump_toml(doc))
+    return path
+
+
+@pytest.fixture(scope="module")
+def matched(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("compare")
+    out = folder / "report"
+    proc = subprocess.run([str(TOMATODEM), "compare", "--case", str(case_file(folder, SMALL)), "--mode", "matched",
+                           "--store", str(folder / "store"), "--out", str(out), "--json", "--no-progress"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout), out
+
+
+def relative(result, feature):
+    (row,) = [d for d in result["differences"] if d["feature"] == feature]
+    return row["relative_pct"]
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "measured on this 3 mm stem (seeds 1, 2): YADE's cut peak is 23 % and 32 % above LIGGGHTS's, 22 % and 26 % "
+    "later; YADE's own cut peak moves from 0.62 N to 0.43 N when only its separation check interval goes "
+    "from 50 to 5 steps (docs/compare.md)"))
+def test_matched_peak_force_and_displacement_agree_within_5_percent(matched):
+    result, _ = matched
+    assert abs(relative(result, "cut_peak_force_N")) <= TOLERANCE_PCT
+    assert abs(relative(result, "cut_peak_displacement_m")) <= TOLERANCE_PCT
+
+
+def test_both_solvers_integrate_the_same_bonds_and_break_them_by_separation(matched):
+    result, _ = matched
+    breaks = result["breaks"]
+    for solver in cmp.SOLVERS:
+        # The event log and the bonds_intact history agree, and only the separation rule breaks bonds.
+        assert breaks[solver]["logged"] == breaks[solver]["from_bonds_intact"] > 0
+        assert set(breaks[solver]["by_criterion"]) == {"separation"}
+    # Measured: 2,333 against 2,130 broken of ~4,600 (seed 1).
+    a, b = (breaks[s]["logged"] for s in cmp.SOLVERS)
+    assert abs(b - a) <= 0.15 * a
+
+
+def test_the_report_names_every_override_and_holds_no_machine_path(matched):
+    result, out = matched
+    assert [o["field"] for o in result["overrides"]] == [f for f, _, _ in cmp.MATCHED]
+    report = (out / "report.md").read_text()
+    for field, _, _ in cmp.MATCHED:
+        assert f"`{field}`" in report
+    assert str(out) not in report and "/tmp" not in report
+    for name in ("features.csv", "bonds_broken.csv", "force.png", "bonds.png",
+                 *(f"{s}-history.csv" for s in cmp.SOLVERS)):
+        assert (out / name).stat().st_size > 0 and f"{name}" in report
+    cost = result["cost"]
+    assert all(cost[s]["cpu_us_per_particle_step"] > 0 for s in cmp.SOLVERS)
+    assert cost["liggghts"]["particle_steps"] == cost["yade"]["particle_steps"]
+
+
+@pytest.mark.parametrize("args,field", [
+    (["--case", "no-such-case"], "case"),
+    (["--case", "paper-enhanced", "--mode", "exact"], "--mode"),
+])
+def test_bad_input_exits_2_naming_the_field(tmp_path, args, field):
+    proc = subprocess.run([str(TOMATODEM), "compare", *args, "--store", str(tmp_path / "store"),
+                           "--out", str(tmp_path / "out")], capture_output=True, text=True)
+    assert proc.returncode == 2 and field in proc.stderr
+    assert not (tmp_path / "out").exists()

@@ -1,0 +1,71 @@
+"""How LIGGGHTS' cost per step grows with the specimen: three stem lengths, a power-law fit.
+
+The paper-enhanced specimen cut to each of ``--lengths`` (quick fidelity: the same radii,
+layers and time step, only longer), each with the case's bonds and blade, run for
+``--steps`` steps; cost = CPU seconds per step (benchlib). The fit is
+cost = a * particles^p by least squares on the logarithms; linear growth is p = 1, the
+target p <= 1.1.
+
+    .venv/bin/python benchmarks/bench_scaling.py [--lengths 10e-3 25e-3 50e-3] [--steps 1500]
+        [--repeat 2] [--quick] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from benchlib import load_line, measure_all, segment_case, specimen_of, write_deck
+
+TARGET_EXPONENT = 1.1
+
+
+def fit_power_law(particles, cost) -> tuple[float, float]:
+    """(p, a) of cost = a * particles^p, least squares in log-log."""
+    p, log_a = np.polyfit(np.log(particles), np.log(cost), 1)
+    return float(p), float(np.exp(log_a))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--lengths", type=float, nargs="+", default=[10e-3, 25e-3, 50e-3], help="m")
+    ap.add_argument("--steps", type=int, default=1500)
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--quick", action="store_true", help="tiny specimens and few steps (smoke test)")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    if args.quick:
+        args.lengths, args.steps, args.repeat = [2e-3, 3e-3, 4e-3], 300, 1
+
+    with tempfile.TemporaryDirectory(prefix="bench-scaling-") as tmp:
+        decks = []
+        for length in args.lengths:
+            case = segment_case(length)
+            decks.append(write_deck(Path(tmp), f"{length * 1e3:g}mm", case, specimen_of(case), args.steps))
+        measure_all(decks, args.repeat)
+
+    particles = np.array([d.particles for d in decks], float)
+    cost = np.array([d.step_s for d in decks])
+    p, a = fit_power_law(particles, cost)
+    result = {
+        "sizes": [{"length_m": length, "particles": d.particles, "bonds": d.bonds, "us_per_step": 1e6 * d.step_s,
+                   "particle_steps_per_s": d.particle_steps_per_s} for length, d in zip(args.lengths, decks)],
+        "exponent": p, "prefactor_s": a, "steps": decks[0].extra_steps, "repeat": args.repeat, "load": load_line(),
+    }
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return
+    print(f"LIGGGHTS with bonds, {result['steps']} steps, best of {args.repeat}, CPU time per step; {result['load']}")
+    print(f"{'length mm':>9} {'particles':>9} {'bonds':>7} {'us/step':>9} {'M p-steps/s':>12}")
+    for s in result["sizes"]:
+        print(f"{s['length_m'] * 1e3:9.3g} {s['particles']:9d} {s['bonds']:7d} {s['us_per_step']:9.1f} "
+              f"{s['particle_steps_per_s'] / 1e6:12.3f}")
+    print(f"fit: cost per step = {a:.3g} s * particles^{p:.3f} "
+          f"(target exponent <= {TARGET_EXPONENT}: {'met' if p <= TARGET_EXPONENT else 'NOT met'})")
+
+
+if __name__ == "__main__":
+    main()

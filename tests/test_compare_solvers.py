@@ -49,8 +49,9 @@ def relative(result, feature):
 
 @pytest.mark.xfail(strict=True, reason=(
     "measured on this 3 mm stem (seeds 1, 2): YADE's cut peak is 23 % and 32 % above LIGGGHTS's, 22 % and 26 % "
-    "later; YADE's own cut peak moves from 0.62 N to 0.43 N when only its separation check interval goes "
-    "from 50 to 5 steps (docs/compare.md)"))
+    "later; with YADE's separation check every step instead of every 50 (not settable from a case) it is 20 % "
+    "below, 11 % later; LIGGGHTS's own cut peak spans 0.50-0.59 N and 2.6-5.9 mm over three packing seeds "
+    "(docs/compare.md)"))
 def test_matched_peak_force_and_displacement_agree_within_5_percent(matched):
     result, _ = matched
     assert abs(relative(result, "cut_peak_force_N")) <= TOLERANCE_PCT

@@ -81,6 +81,12 @@ MODEL_DIFFERENCES = (
      "yade": "one interaction per pair: the bond's normal spring gets a constant linear stiffness (Hertz "
              "secant at 2 % overlap) added, switched on/off by the check every CHECK_EVERY steps",
      "matched": False},
+    {"aspect": "bonded pairs made overlapping",
+     "liggghts": "Hertz pushes them apart from step 0: the specimen relaxes and bonds part before the blade "
+                 "arrives (measured: 43 of 6,228 on the quick segment)",
+     "yade": "the contact spring engages at the overlap a check first sees, so the pair starts unstressed "
+             "(measured: none break before the blade arrives)",
+     "matched": False},
     {"aspect": "normal contact damping (Hertz-Mindlin)",
      "liggghts": "2 sqrt(5/6) beta sqrt(m* S_n), beta = -ln e/sqrt(ln^2 e + pi^2): ratio 0.249 (e 0.41), 0.191 (e 0.51); "
                  "tensile (attractive) damping force allowed",
@@ -88,7 +94,7 @@ MODEL_DIFFERENCES = (
              "clipped at zero (no attraction)",
      "matched": True},
     {"aspect": "tangential contact damping",
-     "liggghts": "same ratio as normal, on 8 G* sqrt(R* delta); included while sliding",
+     "liggghts": "same ratio as normal, on 8 G* sqrt(R* delta); elastic + damping force capped at mu F_n together",
      "yade": "betas = betan; dropped while the contact slides",
      "matched": True},
     {"aspect": "sphere-wall (blade, anvil) Hertz radius",

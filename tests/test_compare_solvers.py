@@ -47,7 +47,7 @@ def relative(result, feature):
     return row["relative_pct"]
 
 
-@pytest.mark.xfail(strict=True, reason=(
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
     "measured on this 3 mm stem (seeds 1, 2): YADE's cut peak is 23 % and 32 % above LIGGGHTS's, 22 % and 26 % "
     "later; with YADE's separation check every step instead of every 50 (not settable from a case) it is 20 % "
     "below, 11 % later; LIGGGHTS's own cut peak spans 0.50-0.59 N and 2.6-5.9 mm over three packing seeds "

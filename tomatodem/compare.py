@@ -77,9 +77,12 @@ MODEL_DIFFERENCES = (
              "(useIncrementalForm) at ScGeom6D's contact point r1 - penetration/2 from body 1",
      "matched": False},
     {"aspect": "contact of two bonded particles that overlap",
-     "liggghts": "the pair style's full Hertz-Mindlin acts besides the bond (as in EDEM)",
+     "liggghts": "the pair style's full Hertz-Mindlin acts besides the bond (as in EDEM): normal Hertz and "
+                 "the tangential spring 8 G* sqrt(R* delta) with Coulomb friction; at 1e-6 m overlap of two xylem "
+                 "particles these are ~15-20 times the bond's own k A springs",
      "yade": "one interaction per pair: the bond's normal spring gets a constant linear stiffness (Hertz "
-             "secant at 2 % overlap) added, switched on/off by the check every CHECK_EVERY steps",
+             "secant at 2 % overlap) added, switched on/off by the check every CHECK_EVERY steps; no tangential "
+             "contact spring and no friction while bonded (only the bond's k_s A)",
      "matched": False},
     {"aspect": "bonded pairs made overlapping",
      "liggghts": "Hertz pushes them apart from step 0: the specimen relaxes and bonds part before the blade "

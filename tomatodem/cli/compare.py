@@ -161,6 +161,7 @@ def compare(case_name, mode, store, out, jobs, no_progress, as_json):
               "runs": {s: {"run_id": r.run_id, "from_store": r.from_store} for s, r in results.items()},
               "report": str(path),
               **{k: v for k, v in report.items() if k != "breaks_over_time"},
+              "breaks_over_time": {s: t.to_dict(orient="list") for s, t in report["breaks_over_time"].items()},
               "model_differences": list(cmp.MODEL_DIFFERENCES)}
     ref, oth = cmp.SOLVERS
     text = [f"{case.meta.name}, {mode} mode: {len(specimen.radii)} particles, {len(specimen.bonds)} bonds",

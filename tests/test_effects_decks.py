@@ -48,9 +48,9 @@ def test_case_field_effects_change_the_deck_and_the_run_id(small):
     rough = shear_request(with_effects(case, {"blade_friction": {"static_friction": 0.95}}), "liggghts", spec)
     assert "0.94999999999999996" in rough.files["deck.lmp"].decode()
     assert rough.run_id != plain.run_id
-    # a measurement effect never reaches a deck; only run.json's case digest tells the runs apart
+    # a measurement effect never reaches a deck: the solver run is the same one, found by the same id
     timed = shear_request(with_effects(case, {"trigger_offset": {"offset_s": 0.3}}), "liggghts", spec)
-    assert {n for n in plain.files if plain.files[n] != timed.files[n]} == {"run.json"}
+    assert timed.files == plain.files and timed.run_id == plain.run_id
 
 
 def test_yade_refuses_bond_damping_by_name(small):

@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 # Debian's python3.11 runs the YADE scripts (the venv's interpreter cannot import yade).
-APT_PACKAGES := liggghts libliggghts-dev libopenmpi-dev openmpi-bin yade python3.11 g++ make
+APT_PACKAGES := liggghts libliggghts-dev libopenmpi-dev openmpi-bin yade python3.11 python3-vtk9 g++ make
 LAUNCHER := build/liggghts-tomatodem
 JOBS ?= $(shell nproc)
 

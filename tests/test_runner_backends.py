@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import pytest
 
-from tomatodem.errors import SolverError
 from tomatodem.runner import RunStore, run_all
 from tomatodem.solvers import SOLVERS, backend
 from tomatodem.solvers.base import HISTORY_COLUMNS
@@ -22,10 +21,8 @@ def test_real_backend_run_lands_in_the_store_and_is_found_again(solver, tmp_path
     case = load_case("paper-enhanced").with_values(
         {"fidelity.segment_length_m": 2e-3, "test.stroke_m": 0.4e-3, "fidelity.speedup": 1000.0})
     specimen = shear.PackingCache(path).specimen(case)
-    try:
-        req = shear.shear_request(case, solver, specimen, label={"solver": solver}, timeout_s=120)
-    except SolverError as exc:  # e.g. the LIGGGHTS launcher not built on this machine
-        pytest.skip(str(exc))
+    # `make setup` builds the LIGGGHTS launcher: a missing one is a failure here, not a skip.
+    req = shear.shear_request(case, solver, specimen, label={"solver": solver}, timeout_s=120)
     [res] = run_all(path, [req], jobs=1, features=shear.shear_features, progress=False)
     assert res.ok, res.reason
     template, _ = backend(solver)

@@ -166,11 +166,7 @@ print(json.dumps(out))
 """
 
 
-def _has_vtk():
-    return DEBIAN_PYTHON.exists() and subprocess.run([DEBIAN_PYTHON, "-c", "import vtk"], capture_output=True).returncode == 0
-
-
-@pytest.mark.skipif(not _has_vtk(), reason="Debian's python3-vtk9 (the reader ParaView uses) is not installed")
+# Debian's python3-vtk9 (the VTK that ParaView uses) is installed by `make setup`.
 def test_the_vtk_library_reads_both_files(specimen, tmp_path):
     paths = write_vtk(specimen, tmp_path / "vtk")
     assert [p.name for p in paths] == ["particles.vtk", "bonds.vtk"]

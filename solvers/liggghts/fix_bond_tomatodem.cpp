@@ -110,15 +110,15 @@ inline void subtract_from(double *p, const Vec3 &a) { p[0] -= a.x; p[1] -= a.y; 
 // that carries unit vector n0 onto unit vector n1 about n0 x n1: for v perpendicular to n0
 // it is exactly v - (v.n1)/(1 + n0.n1) (n0 + n1) (two reflections, through the plane
 // normal to n0 + n1 and then the plane normal to n1), which needs neither the axis nor a
-// sine and is a third of the work of Rodrigues' form. Then a turn about n1 with the Cayley
+// sine and is a third of the work of Rodrigues' form. For any v its result has no part
+// along n1 (r.n1 = v.n1 - v.n1 = 0), so round-off left along the bond by one step is
+// removed by the next instead of building up. Then a turn about n1 with the Cayley
 // coefficients cay_c, cay_s of the angle phi (see bond_law), which is exactly orthogonal and
 // needs no libm: sin/cos differ in the last bit between libm's CPU-dependent variants. Its
 // angle 2 atan(phi/2) differs from phi by phi^3/12, 1e-10 relative at phi = 1e-3 rad per step.
 inline WideVec turned_with_bond(const WideVec &v, const WideVec &n0_plus_n1, const WideVec &n1,
                                 const Wide &inv_1pc, const Wide &cay_c, const Wide &cay_s) {
-  WideVec r = v - (dot(v, n1) * inv_1pc) * n0_plus_n1;
-  // Round-off must not leave a component along the bond.
-  r = r - dot(r, n1) * n1;
+  const WideVec r = v - (dot(v, n1) * inv_1pc) * n0_plus_n1;
   return cay_c * r + cay_s * cross(n1, r);
 }
 

@@ -7,7 +7,7 @@ campaign would run, its time step and step count from the case (``tomatodem.time
 response surface, validation). Projection = runs x (steps x cost per step + start-up) /
 slots, with each of the ``--slots`` parallel runs on a core of its own. The costs come from
 the first ``--steps`` steps (approach and first cut); a whole quick run, cut included,
-measured 12 % above them (benchmarks/README.md). The target and the
+measured about 10 % above them (benchmarks/README.md). The target and the
 factor by which a run must get cheaper to meet it are printed; the cost of a run is
 proportional to steps (1 / blade speed-up, 1 / time-step safety) and about to particles.
 

@@ -50,10 +50,14 @@ def main() -> None:
     particles = np.array([d.particles for d in decks], float)
     cost = np.array([d.step_s for d in decks])
     p, a = fit_power_law(particles, cost)
+    # Between neighbouring sizes: a step from one cache level to the next shows as one
+    # high value, a cost that keeps growing faster than linear as all of them high.
+    local = [float(np.log(cost[k + 1] / cost[k]) / np.log(particles[k + 1] / particles[k]))
+             for k in range(len(decks) - 1)]
     result = {
         "sizes": [{"length_m": length, "particles": d.particles, "bonds": d.bonds, "us_per_step": 1e6 * d.step_s,
                    "particle_steps_per_s": d.particle_steps_per_s} for length, d in zip(args.lengths, decks)],
-        "exponent": p, "prefactor_s": a, "steps": decks[0].extra_steps, "repeat": args.repeat, "load": load_line(),
+        "exponent": p, "prefactor_s": a, "local_exponents": local, "steps": decks[0].extra_steps, "repeat": args.repeat, "load": load_line(),
     }
     if args.json:
         print(json.dumps(result, indent=2))
@@ -65,6 +69,8 @@ def main() -> None:
               f"{s['particle_steps_per_s'] / 1e6:12.3f}")
     print(f"fit: cost per step = {a:.3g} s * particles^{p:.3f} "
           f"(target exponent <= {TARGET_EXPONENT}: {'met' if p <= TARGET_EXPONENT else 'NOT met'})")
+    print("exponent between neighbouring sizes: " + ", ".join(
+        f"{decks[k].particles}->{decks[k + 1].particles}: {e:.3f}" for k, e in enumerate(local)))
 
 
 if __name__ == "__main__":

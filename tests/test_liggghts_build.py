@@ -78,9 +78,10 @@ def test_more_than_one_process_is_refused(executable, tmp_path):
     write_deck(tb.axial(steps=10), tmp_path)
     proc = subprocess.run(["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", "2", str(executable),
                            "-in", profile.DECK, "-log", profile.LOG, "-screen", "none"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=60)
+                          cwd=tmp_path, capture_output=True, timeout=60)
     assert proc.returncode != 0
-    assert "runs on one MPI process only" in (tmp_path / profile.LOG).read_text()
+    # Two processes erroring at once can interleave stray bytes into the log: read it leniently.
+    assert "runs on one MPI process only" in (tmp_path / profile.LOG).read_text(errors="replace")
 
 
 def test_same_scenario_gives_byte_identical_output(executable, tmp_path):

@@ -34,10 +34,16 @@ def run(tmp_path_factory):
 
 def test_force_rises_to_a_peak_and_falls_as_bonds_break(run):
     specimen, result, history, breaks = run
-    idx, smooth = find_force_peaks(history["displacement_m"], history["force_N"])
-    top = int(np.argmax(smooth))
-    assert smooth[top] > 0.1 and idx.size >= 1
-    assert smooth[top:].min() < 0.5 * smooth[top]          # it falls after the peak
+    x = history["displacement_m"].to_numpy()
+    idx, smooth = find_force_peaks(x, history["force_N"])
+    assert idx.size >= 1
+    first = int(idx[0])
+    assert smooth[first] > 0.1
+    # The cut itself: after its first peak the force falls to under half of it before the blade
+    # edge reaches the anvil (past that, pinched debris makes the end of the curve chaotic).
+    anvil = CASE.stem.diameter_m + CASE.test.initial_gap_m
+    cutting = (np.arange(x.size) > first) & (x < anvil)
+    assert smooth[cutting].min() < 0.5 * smooth[first]
     intact = history["bonds_intact"].to_numpy()
     assert intact[0] == len(specimen.bonds) and intact[-1] < intact[0]
     assert np.all(np.diff(intact) <= 0)                    # broken bonds stay broken

@@ -2,7 +2,7 @@
 
 This is the seam between the model (case, specimen, rig) and the runner: ``shear_request``
 renders the deck of one solver for one case into bytes, so the runner can hash, store, run
-and find it again. Packings are cached on disk by ``packing_key``: a calibration varies bond
+and find it again. Specimens are cached on disk by ``packing_key``: a calibration varies bond
 parameters only, so it packs each geometry and seed once.
 """
 
@@ -16,7 +16,7 @@ from .effects import apply_physical
 from .features import features as history_features
 from .runner.request import RunRequest
 from .solvers import backend
-from .specimen import Packing, build_packing, packing_key, specimen_from_packing, specimen_length_m
+from .specimen import Specimen, build_specimen, packing_key, specimen_length_m
 
 # Generous: a quick run takes a minute, a paper-fidelity run about an hour on one core.
 DEFAULT_TIMEOUT_S = 6 * 3600.0
@@ -27,35 +27,24 @@ def default_store() -> Path:
 
 
 class PackingCache:
-    """Packings saved as .npz under ``<store>/packings/<key>.npz``."""
+    """Specimens kept in the specimen file format (docs/specimen.md) under
+    ``<store>/specimens/<packing_key>.npz``; every case with the same geometry and seed takes
+    its bond parameters from the stored specimen instead of packing again."""
 
     def __init__(self, store: Path):
-        self.folder = Path(store) / "packings"
+        self.folder = Path(store) / "specimens"
 
-    def get(self, case, length_m: float | None = None) -> Packing:
-        import numpy as np
-
-        key = packing_key(case, length_m)
-        path = self.folder / f"{key}.npz"
+    def specimen(self, case, length_m: float | None = None) -> Specimen:
+        path = self.folder / f"{packing_key(case, length_m)}.npz"
         if path.exists():
-            with np.load(path) as data:
-                return Packing(
-                    positions=data["positions"], radii=data["radii"], layer=data["layer"],
-                    layer_names=tuple(case.layer_names),
-                    layer_radii_m=tuple(map(tuple, data["layer_radii_m"].tolist())),
-                    length_m=float(data["length_m"]), diameter_m=float(data["diameter_m"]),
-                    seed=int(data["seed"]), key=key)
-        packing = build_packing(case, length_m)
+            return Specimen.load(path).with_bond_parameters(case)
+        specimen = build_specimen(case, length_m)
         self.folder.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, positions=packing.positions, radii=packing.radii, layer=packing.layer,
-                 layer_radii_m=np.array(packing.layer_radii_m), length_m=packing.length_m,
-                 diameter_m=packing.diameter_m, seed=packing.seed)
+        # Written aside and renamed: a reader in another process never sees half a file.
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")
+        specimen.save(tmp)
         os.replace(tmp, path)
-        return packing
-
-    def specimen(self, case, length_m: float | None = None):
-        return specimen_from_packing(self.get(case, length_m), case)
+        return specimen
 
 
 def blowup_limits(case) -> dict[str, float]:

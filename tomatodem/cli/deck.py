@@ -17,7 +17,7 @@ from ._output import emit, fail, json_option
 @click.option("--full-length", is_flag=True, help="The whole stem (paper fidelity) instead of the case's preset.")
 @click.option("--plain-contacts", is_flag=True, help="No bonds: plain Hertz contacts only (for cost comparisons).")
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Where packings are cached (default: $TOMATODEM_STORE or ./runs).")
+              help="Where specimens are cached (default: $TOMATODEM_STORE or ./runs).")
 @json_option
 def deck(solver, case_name, out, full_length, plain_contacts, store, as_json):
     """Write the shear-test deck of CASE for SOLVER into a new folder OUT."""

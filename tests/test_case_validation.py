@@ -61,6 +61,7 @@ BAD = [
     ("seed-not-integer", "meta.seed", 1.5, "meta.seed", "an integer"),
     ("contact-factor-below-one", "bonds.contact_radius_factor", 0.9, "bonds.contact_radius_factor", "[1, 2]"),
     ("edge-radius-too-large", "blade.edge_radius_m", 0.8e-3, "blade.edge_radius_m", "half the blade thickness"),
+    ("edge-radius-too-fine", "blade.edge_radius_m", 2e-5, "blade.edge_radius_m", "0 (sharp) or at least 5e-05 m"),
     ("unknown-effect", "effects.magic", {"size": 1.0}, "effects.magic", "unknown effect"),
     ("speedup-below-one", "fidelity.speedup", 0.5, "fidelity.speedup", "[1, 100000]"),
 ]

@@ -9,6 +9,10 @@ from __future__ import annotations
 from ..errors import CaseError
 from .schema import BOND_TYPE_FIELDS, LAYER_FIELDS, LAYER_ORDER, MODEL_LAYERS, SCHEMA
 
+# Measured: Debian's LIGGGHTS 3.8.0 aborts without a message on a blade filleted at 2, 10 or
+# 20 um and runs at 50 um; far below the particles, a finer rounding is a sharp edge anyway.
+MIN_EDGE_RADIUS_M = 5e-5
+
 # Relative tolerance for "the outermost layer ends at the stem surface".
 _SURFACE_RTOL = 1e-9
 
@@ -151,6 +155,9 @@ def _cross_checks(case: dict) -> None:
     if seg < 2 * largest:
         raise CaseError("fidelity.segment_length_m", f"expected at least two of the largest particles, {2 * largest:g} m, got {seg:g}")
     blade = case["blade"]
+    if 0.0 < blade["edge_radius_m"] < MIN_EDGE_RADIUS_M:
+        raise CaseError("blade.edge_radius_m", f"expected 0 (sharp) or at least {MIN_EDGE_RADIUS_M:g} m "
+                                               f"(Debian's LIGGGHTS aborts on finer fillets), got {blade['edge_radius_m']:g}")
     if blade["edge_radius_m"] > blade["thickness_m"] / 2:
         raise CaseError("blade.edge_radius_m", f"expected at most half the blade thickness, {blade['thickness_m'] / 2:g} m, got {blade['edge_radius_m']:g}")
     if blade["width_m"] < case["stem"]["diameter_m"]:

@@ -107,6 +107,34 @@ class TwoParticleScenario:
         return ((0.0, 0.0, 0.0), (self.centre_distance_m, 0.0, 0.0))
 
 
+def motion_context(m: RigidMotion | None) -> dict | None:
+    """A prescribed motion as template data: a velocity, or a turn about ``centre`` with its
+    unit axis, rate (rad/s) and the period of one full turn (what LIGGGHTS' fix move takes)."""
+    if m is None:
+        return None
+    if not m.rotates:
+        return {"rotates": False, "velocity": m.velocity_m_s}
+    w = np.asarray(m.angular_velocity_rad_s, dtype=float)
+    rate = float(np.linalg.norm(w))
+    return {"rotates": True, "centre": m.centre_m, "axis": tuple(float(c) for c in w / rate),
+            "rate": rate, "period": 2.0 * math.pi / rate}
+
+
+def kinematics_context(scenario: "TwoParticleScenario") -> dict:
+    """The template data every solver's two-particle deck needs: where the pair starts, how it
+    moves (a held pair starts at rest), the time step and the sampling."""
+    held = scenario.driven is not None
+    rest = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    return {
+        "p1": scenario.positions_m[0], "p2": scenario.positions_m[1], "density": scenario.density_kg_m3,
+        "v0": rest if held else scenario.initial_velocity_m_s,
+        "w0": rest if held else scenario.initial_angular_velocity_rad_s,
+        "motion": motion_context(scenario.driven), "carried": motion_context(scenario.carried),
+        "carried_steps": scenario.carried_steps,
+        "dt": scenario.timestep_s, "every": scenario.output_every, "steps": scenario.steps,
+    }
+
+
 @dataclass
 class TwoParticleResult:
     """Samples of both particles, shape (samples, 2, 3) for vectors; index 0 = particle 1."""

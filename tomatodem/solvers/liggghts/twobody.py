@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 
 from ...errors import SolverError
 from ..render import render
-from ..twobody_scenarios import TwoParticleResult, TwoParticleScenario
+from ..twobody_scenarios import TwoParticleResult, TwoParticleScenario, kinematics_context
 from .bondfile import write_bond_file
 from .profile import DECK, LOG, PROFILE
 
@@ -21,44 +20,21 @@ _DUMP_COLUMNS = ("id", "mass", "radius", "x", "y", "z", "vx", "vy", "vz", "omega
                  "omegaz", "fx", "fy", "fz", "tqx", "tqy", "tqz")
 
 
-def _motion_context(m):
-    if m is None:
-        return None
-    if not m.rotates:
-        return {"rotates": False, "velocity": m.velocity_m_s}
-    w = np.asarray(m.angular_velocity_rad_s, dtype=float)
-    rate = float(np.linalg.norm(w))
-    # fix move rotate: axis through centre, period of one full turn (counter-clockwise).
-    return {"rotates": True, "centre": m.centre_m, "axis": tuple(float(c) for c in w / rate),
-            "period": 2.0 * math.pi / rate}
-
-
 def write_deck(scenario: TwoParticleScenario, workdir: Path) -> None:
     b = scenario.bond
     write_bond_file(workdir / "bonds.txt", [1], [2], [b.bond_type], [b.kn_N_m3], [b.ks_N_m3],
                     [b.sigma_max_Pa], [b.tau_max_Pa], [b.radius_m])
-    held = scenario.driven is not None
     text = render(
         "liggghts/two_particle.lmp.j2",
+        **kinematics_context(scenario),
         box=10.0 * scenario.centre_distance_m,
-        p1=scenario.positions_m[0],
-        p2=scenario.positions_m[1],
         diameter=2.0 * scenario.particle_radius_m,
-        density=scenario.density_kg_m3,
-        v0=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) if held else scenario.initial_velocity_m_s,
-        w0=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) if held else scenario.initial_angular_velocity_rad_s,
         skin=0.5 * scenario.particle_radius_m,
         contact=CONTACT,
         criterion=_CRITERION_KEYWORD[scenario.criterion],
         broken_of_type=3 + b.bond_type,
         damping=scenario.damping_ratio,
         separation=scenario.separation_factor,
-        motion=_motion_context(scenario.driven),
-        carried=_motion_context(scenario.carried),
-        carried_steps=scenario.carried_steps,
-        dt=scenario.timestep_s,
-        every=scenario.output_every,
-        steps=scenario.steps,
     )
     (workdir / DECK).write_text(text)
 

@@ -8,19 +8,9 @@ import numpy as np
 
 from ...errors import CaseError, SolverError
 from ..render import render
-from ..twobody_scenarios import TwoParticleResult, TwoParticleScenario
+from ..twobody_scenarios import TwoParticleResult, TwoParticleScenario, kinematics_context
 from .bonds import bond_table, write_bond_table
 from .profile import PROFILE, SCRIPT
-
-
-def _motion_context(m):
-    if m is None:
-        return None
-    if not m.rotates:
-        return {"rotates": False, "velocity": m.velocity_m_s}
-    w = np.asarray(m.angular_velocity_rad_s, dtype=float)
-    rate = float(np.linalg.norm(w))
-    return {"rotates": True, "centre": m.centre_m, "axis": tuple(float(c) for c in w / rate), "rate": rate}
 
 
 def write_deck(scenario: TwoParticleScenario, workdir: Path, check_every: int = 1) -> None:
@@ -31,24 +21,12 @@ def write_deck(scenario: TwoParticleScenario, workdir: Path, check_every: int = 
     write_bond_table(workdir / "bonds.npy", bond_table(np.array([[0, 1]]), 2.0 * scenario.particle_radius_m, b.bond_type, b.kn_N_m3, b.ks_N_m3,
                                                        b.sigma_max_Pa, b.tau_max_Pa, b.radius_m,
                                                        parting_distance_m=parting))
-    held = scenario.driven is not None
-    zero = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     text = render(
         "yade/two_particle.py.j2",
+        **kinematics_context(scenario),
         stress_criterion=int(scenario.criterion == "stress"),
         check_every=check_every,
-        p1=scenario.positions_m[0],
-        p2=scenario.positions_m[1],
         radius=scenario.particle_radius_m,
-        density=scenario.density_kg_m3,
-        v0=zero if held else scenario.initial_velocity_m_s,
-        w0=zero if held else scenario.initial_angular_velocity_rad_s,
-        motion=_motion_context(scenario.driven),
-        carried=_motion_context(scenario.carried),
-        carried_steps=scenario.carried_steps,
-        dt=scenario.timestep_s,
-        every=scenario.output_every,
-        steps=scenario.steps,
     )
     (workdir / SCRIPT).write_text(text)
 

@@ -74,8 +74,9 @@ def _measured_peaks(t) -> list[tuple[float, float]]:
     return [(f["first_peak_time_s"], f["first_peak_force_N"]), (f["max_force_time_s"], f["max_force_N"])]
 
 
-def _finish(fig, ax, path: Path, ylabel: str) -> None:
-    ax.set_xlabel("time in the physical test (s)")
+def _finish(fig, ax, path: Path, ylabel: str, xlabel: str | None = "time in the physical test (s)") -> None:
+    if xlabel:
+        ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
@@ -116,12 +117,7 @@ def plot_residual(d, path: Path) -> None:
     ax.bar(x - 0.2, t.z(d.baseline, "all"), 0.4, label="before")
     ax.bar(x + 0.2, t.z(d.final_prediction, "all"), 0.4, label="after")
     ax.set_xticks(x, names, fontsize=7)
-    ax.set_ylabel("(measured - model) / uncertainty")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    _finish(fig, ax, path, "(measured - model) / uncertainty", xlabel=None)
 
 
 def plot_signatures(d, path: Path) -> None:

@@ -1,6 +1,6 @@
 """A miniature calibration campaign end to end on the real LIGGGHTS: a 2 mm stem segment,
-four factors in an 8-run screen, a 3-point path, a 3^2 or Box-Behnken surface, validation
-and the report."""
+re-centring, four factors in an 8-run screen, a 3-point path, a 3^2 or Box-Behnken surface,
+validation on two packings and the report."""
 
 import json
 
@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 
 from tomatodem.campaign.run import Campaign, CampaignConfig
+from tomatodem.case import load_case
 
 pytestmark = pytest.mark.solver
 
@@ -16,7 +17,7 @@ pytestmark = pytest.mark.solver
 def campaign(tmp_path_factory):
     root = tmp_path_factory.mktemp("campaign")
     cfg = CampaignConfig(factors=["x3", "x8", "x13", "x21"], screen_runs=8, ascent_points=3, centre_points=2,
-                         threshold=0.2, max_factors=2, jobs=2,
+                         threshold=0.2, max_factors=2, jobs=2, recentre_runs=3, validation_seeds=2,
                          overrides={"fidelity.segment_length_m": 2e-3, "fidelity.speedup": 2000.0})
     camp = Campaign(cfg, store=root / "store", folder=root / "campaign", progress=False)
     return camp, camp.run()
@@ -24,7 +25,7 @@ def campaign(tmp_path_factory):
 
 def test_every_step_lands_as_csv(campaign):
     camp, summary = campaign
-    for name in ("screen.csv", "screen_anova.csv", "ascent.csv", "surface.csv", "surface_anova.csv",
+    for name in ("recentre.csv", "centre.toml", "optimised.toml", "validation_seeds.csv", "screen.csv", "screen_anova.csv", "ascent.csv", "surface.csv", "surface_anova.csv",
                  "validation.csv", "campaign.json", "report.md", "screen_half_normal.png",
                  "validation_curves.png"):
         assert (camp.folder / name).is_file(), name
@@ -51,7 +52,7 @@ def test_optimum_lies_in_the_surface_region_and_the_report_names_it(campaign):
 def test_validation_compares_three_models_with_the_measured_peaks(campaign):
     camp, summary = campaign
     table = pd.read_csv(camp.folder / "validation.csv")
-    assert list(table["model"]) == ["optimised", "pre_optimised", "traditional"]
+    assert list(table["model"]) == ["optimised", "pre_optimised", "traditional", "table1"]
     assert table["second_force_N"].gt(0).all()
     stored = json.loads((camp.folder / "campaign.json").read_text())
     assert stored["validation"]["measured"]["second_force_N"] == 28.9
@@ -64,3 +65,21 @@ def test_a_second_run_is_served_from_the_store(campaign):
     assert first["ran"] > 0 and second["ran"] == 0
     assert second["runs"] == first["runs"]
     assert second["surface"]["optimum"] == first["surface"]["optimum"]
+
+
+def test_recentring_moves_the_centre_towards_the_target_and_the_screen_runs_there(campaign):
+    camp, summary = campaign
+    rec = pd.read_csv(camp.folder / "recentre.csv")
+    assert rec["stiffness_scale"].iloc[0] == 1.0 and len(rec) <= 3
+    target = camp.config.target_N
+    errors = (rec["F_N"] / target).apply(lambda r: abs(r - 1))
+    assert errors.min() < errors.iloc[0]          # the search got closer than Table 1's values
+    scale = summary["recentre"]["scale"]
+    assert scale == rec["stiffness_scale"].iloc[int(errors.idxmin())]
+    published = load_case("paper-enhanced")
+    for name in published.bond_type_names:
+        assert camp.centre.bonds[name].kn_N_m3 == pytest.approx(scale * published.bonds[name].kn_N_m3)
+    assert load_case(camp.folder / "centre.toml").digest == camp.centre.digest
+    seeds = pd.read_csv(camp.folder / "validation_seeds.csv")
+    assert seeds["packing_seed"].tolist() == [1, 2] and seeds["F_N"].gt(0).all()
+    assert "## 0. Re-centring" in (camp.folder / "report.md").read_text()

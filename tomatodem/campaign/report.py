@@ -27,10 +27,42 @@ def md_table(df: pd.DataFrame, columns: list[str] | None = None) -> str:
     return "\n".join(lines)
 
 
+def _recentre_section(folder: Path, recentre: dict) -> list[str]:
+    if "scales" not in recentre:
+        return ["Step 0 (re-centring) was off: the screen is centred on the case's values as given.", ""]
+    return [
+        "## 0. Re-centring (ours, not the paper's)",
+        "",
+        "At Table 1's values our solvers give a few per cent of the measured force: the contacts carry the "
+        "load and the bonds barely matter, so a ±20 % screen there sees only the packing's randomness. One "
+        "common multiplier of every bond's k_n and k_s (Table 1's ratios kept) is searched first, and the "
+        "whole workflow below runs around it (`centre.toml`).",
+        "",
+        md_table(pd.read_csv(folder / "recentre.csv")),
+        "",
+        f"{recentre['note']}.",
+        "",
+    ]
+
+
+def _across_packings(across: dict | None, target: float) -> list[str]:
+    """The optimum on other packings: what a user can expect on a stem the campaign did not see."""
+    if not across or across["n"] < 2:
+        return []
+    return [
+        f"The same optimum on {across['n']} packing seeds (`validation_seeds.csv`, the first is the campaign's "
+        f"own): {across['mean_N']:.4g} ± {across['sd_N']:.2g} N (mean ± standard deviation), "
+        f"{across['mean_error_pct']:.1f} % from {target:g} N. The campaign fits one packing, as the paper "
+        "did; this spread is the part of any single run's error that no calibration on one packing removes.",
+        "",
+    ]
+
+
 def write_report(folder: Path, summary: dict) -> Path:
     folder = Path(folder)
     cfg = summary["config"]
     screen, ascent, surface, val = summary["screen"], summary["ascent"], summary["surface"], summary["validation"]
+    recentre = summary.get("recentre", {"scale": 1.0})
     paper_peaks = reference.table("peaks")
     out = [
         f"# Calibration of `{cfg['case']}` on {cfg['solver']} ({cfg['fidelity']} fidelity)",
@@ -38,6 +70,7 @@ def write_report(folder: Path, summary: dict) -> Path:
         f"Target: the measured shear force {cfg['target_N']:g} N (paper, Results). {summary['runs']} run results "
         f"used (store: `{summary['store']}`). Every table below is a CSV in this folder.",
         "",
+        *_recentre_section(folder, recentre),
         "## 1. Two-level screen",
         "",
         f"{screen['design']['runs']} runs, {len(screen['design']['factors'])} factors at ±{cfg['half_range']:.0%}, "
@@ -92,6 +125,7 @@ def write_report(folder: Path, summary: dict) -> Path:
         f"Optimised model: {val['optimised_force_N']:.4g} N against {cfg['target_N']:g} N, "
         f"an error of {val['optimised_error_pct']:.2f} %.",
         "",
+        *_across_packings(val.get("across_packings"), cfg["target_N"]),
         md_table(pd.read_csv(folder / "validation.csv")),
         "",
         "The paper's own values (Fig. 9):",

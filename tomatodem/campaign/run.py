@@ -1,5 +1,13 @@
-"""The calibration campaign on a real solver: screen -> steepest ascent -> response surface
--> optimum -> validation -> report (the paper's workflow, DESIGN.md §4).
+"""The calibration campaign on a real solver: re-centre -> screen -> steepest ascent ->
+response surface -> optimum -> validation -> report (the paper's workflow, DESIGN.md §4).
+
+Step 0, re-centring, is ours, not the paper's. The paper screens +-20 % around Table 1 because
+in EDEM those values give about the measured force. In our solvers they give about 2 % of it:
+the contacts then carry the load, a +-20 % bond change moves the force less than the packing's
+randomness does, and the screen finds nothing (docs/examples/quick-campaign-liggghts, first
+version). So the campaign first finds one common multiplier of every bond stiffness (k_n and
+k_s, Table 1's ratios kept) that brings the centre's force within ``recentre_tolerance`` of the
+target, and screens around that. ``recentre=False`` runs the paper's workflow as published.
 
 Every step's design and results land in the campaign folder as CSV. Runs go through the run
 store, so a campaign that is killed and started again, or run a second time, recomputes the
@@ -50,6 +58,10 @@ class CampaignConfig:
     max_factors: int = 3          # at most this many significant factors go on (the paper: three)
     ascent_points: int = 6
     centre_points: int = 3        # response-surface centre points, each packed with its own seed
+    recentre: bool = True         # step 0: a common stiffness multiplier that puts the centre near the target
+    recentre_tolerance: float = 0.1
+    recentre_runs: int = 6        # at most this many runs in the re-centring search
+    validation_seeds: int = 3     # packings the optimum is validated on; the first is the campaign's own
     overrides: dict = field(default_factory=dict)   # dotted case fields set on every case (tests, studies)
     jobs: int | None = None
     backend: str = "local"
@@ -69,8 +81,10 @@ class Campaign:
             raise CaseError("factors", f"expected codes x1..x21, got {', '.join(unknown)}")
         self.codes = [c.lower() for c in config.factors]
         overrides = {"fidelity.preset": config.fidelity, **config.overrides}
-        self.centre = load_case(config.case).with_values(overrides)
-        self.traditional = load_case(config.traditional_case).with_values(overrides)
+        # As given (Table 1); ``centre`` and ``traditional`` are re-centred by ``recentre``.
+        self.published = load_case(config.case).with_values(overrides)
+        self.traditional_published = load_case(config.traditional_case).with_values(overrides)
+        self.centre, self.traditional = self.published, self.traditional_published
         self.runs_done = 0   # run results used
         self.runs_ran = 0    # of those, solver processes started by this campaign
 
@@ -110,7 +124,9 @@ class Campaign:
         cfg = self.config
         k = min(cfg.max_factors, len(self.codes))
         surface = 2 * k * (k - 1) + cfg.centre_points if k >= 3 else 3**k + max(cfg.centre_points - 1, 0)
-        return cfg.screen_runs + cfg.ascent_points + surface + 3
+        recentre = cfg.recentre_runs if cfg.recentre else 0   # at most
+        models = 4 if cfg.recentre else 3                     # + the case as given (Table 1)
+        return recentre + cfg.screen_runs + cfg.ascent_points + surface + models + cfg.validation_seeds - 1
 
     def estimate_seconds(self) -> dict:
         """Wall time of the whole campaign from a probe: the centre case over 1/PROBE_FRACTION
@@ -131,7 +147,9 @@ class Campaign:
     def announce_estimate(self) -> dict:
         est = self.estimate_seconds()
         self.say(f"estimate: {est['runs']} runs of about {est['per_run_s']:.0f} s each on {est['slots']} "
-                 f"slot(s): about {est['total_s'] / 60:.0f} min (runs already in the store cost nothing)")
+                 f"slot(s): about {est['total_s'] / 60:.0f} min (runs already in the store cost nothing)"
+                 + ("; re-estimated after re-centring, whose stiffer bonds may need a smaller time step"
+                    if self.config.recentre and self.centre is self.published else ""))
         return est
 
     # -- the workflow -------------------------------------------------------------------
@@ -140,6 +158,9 @@ class Campaign:
         self.folder.mkdir(parents=True, exist_ok=True)
         cfg = self.config
         summary = {"config": asdict(cfg), "store": str(self.store), "folder": str(self.folder)}
+        summary["recentre"] = self.recentre()
+        if cfg.recentre:
+            summary["estimate"] = self.announce_estimate()
         summary["screen"] = self.screen()
         summary["ascent"] = self.ascent(summary["screen"]["carried"])
         summary["surface"] = self.surface(summary["ascent"])
@@ -151,6 +172,43 @@ class Campaign:
 
         summary["report"] = str(write_report(self.folder, summary))
         return summary
+
+    def recentre(self) -> dict:
+        cfg = self.config
+        if not cfg.recentre:
+            return {"scale": 1.0, "note": "off: the screen is centred on the case as given"}
+        self.say(f"[0/5] re-centre: one multiplier of every bond stiffness that gives {cfg.target_N:g} N "
+                 f"(within {cfg.recentre_tolerance:.0%}, at most {cfg.recentre_runs} runs)")
+        scales, responses = [], []
+        scale = 1.0
+        while True:
+            case = self.published.with_values(steps.stiffness_scaled(self.published, scale))
+            (feats,) = self.evaluate([case], [{"step": "recentre", "scale": scale}])
+            if feats is None or not np.isfinite(feats["max_force_N"]) or feats["max_force_N"] <= 0:
+                raise CaseError("recentre", f"the run at stiffness x{scale:g} gave no force: cannot re-centre")
+            scales.append(scale)
+            responses.append(feats["max_force_N"])
+            self.say(f"  x{scale:g}: {responses[-1]:.4g} N")
+            close = abs(responses[-1] / cfg.target_N - 1) <= cfg.recentre_tolerance
+            if close or len(scales) >= cfg.recentre_runs:
+                break
+            # Three significant figures: the case files a user reads get round numbers.
+            scale = float(f"{steps.next_stiffness_scale(scales, responses, cfg.target_N):.3g}")
+            if scale in scales:
+                break
+        best = int(np.argmin(np.abs(np.log(np.asarray(responses) / cfg.target_N))))
+        scale = scales[best]
+        self.centre = self.published.with_values(steps.stiffness_scaled(self.published, scale))
+        self.traditional = self.traditional_published.with_values(
+            steps.stiffness_scaled(self.traditional_published, scale))
+        df = pd.DataFrame({"run": np.arange(1, len(scales) + 1), "stiffness_scale": scales, RESPONSE: responses})
+        self.write_csv(df, "recentre.csv")
+        (self.folder / "centre.toml").write_text(self.centre.to_toml())
+        reached = abs(responses[best] / cfg.target_N - 1) <= cfg.recentre_tolerance
+        note = (f"every bond stiffness x{scale:g}: {responses[best]:.4g} N at the centre"
+                + ("" if reached else f" (not within {cfg.recentre_tolerance:.0%} after {len(scales)} runs)"))
+        self.say(f"  {note}")
+        return {"scale": scale, "scales": scales, "responses": responses, "reached": reached, "note": note}
 
     def screen(self) -> dict:
         cfg = self.config
@@ -266,9 +324,20 @@ class Campaign:
         cfg = self.config
         self.say("[5/5] validation: optimum, centre (pre-optimised) and traditional models")
         optimised = self.centre.with_values({factor(n.lower()).field: v for n, v in surface["optimum"].items()})
+        (self.folder / "optimised.toml").write_text(optimised.to_toml())
         models = {"optimised": optimised, "pre_optimised": self.centre, "traditional": self.traditional}
-        feats = self.evaluate(list(models.values()), [{"step": "validation", "model": m} for m in models])
+        if cfg.recentre:
+            models["table1"] = self.published
+        seed = optimised.meta.seed
+        replicas = [optimised.with_values({"meta.seed": seed + k}) for k in range(1, cfg.validation_seeds)]
+        feats = self.evaluate(list(models.values()) + replicas,
+                              [{"step": "validation", "model": m} for m in models]
+                              + [{"step": "validation", "model": "optimised", "seed": r.meta.seed} for r in replicas])
         by_model = dict(zip(models, feats))
+        seeds = pd.DataFrame({"packing_seed": [seed] + [r.meta.seed for r in replicas],
+                              RESPONSE: [f["max_force_N"] if f else np.nan
+                                         for f in [by_model["optimised"]] + feats[len(models):]]})
+        self.write_csv(seeds, "validation_seeds.csv")
         peaks = reference.table("peaks")
         physical = peaks[peaks["model"] == "physical"].set_index("peak")
         measured = {"first_force_N": float(physical.loc["first", "force_N"]),
@@ -281,8 +350,15 @@ class Campaign:
         best = by_model["optimised"]["max_force_N"] if by_model["optimised"] else float("nan")
         error = 100 * steps.relative_error(best, cfg.target_N)
         self.say(f"  optimised model: {best:.4g} N against {cfg.target_N:g} N ({error:.2f} %)")
+        spread = seeds[RESPONSE].dropna()
+        across = {"mean_N": float(spread.mean()), "sd_N": float(spread.std(ddof=1)) if spread.size > 1 else float("nan"),
+                  "n": int(spread.size)}
+        across["mean_error_pct"] = 100 * steps.relative_error(across["mean_N"], cfg.target_N)
+        if spread.size > 1:
+            self.say(f"  over {spread.size} packings: {across['mean_N']:.4g} +- {across['sd_N']:.2g} N "
+                     f"({across['mean_error_pct']:.1f} % from the target)")
         return {"measured": measured, "features": by_model, "optimised_force_N": best,
-                "optimised_error_pct": error, "table": table.to_dict(orient="records")}
+                "optimised_error_pct": error, "table": table.to_dict(orient="records"), "across_packings": across}
 
     def _validation_curves(self, models) -> None:
         from ..curves import plot_force_curves

@@ -26,14 +26,17 @@ from ._output import emit, json_option
 @click.option("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT.")
 @click.option("--cluster", type=click.Choice(["local"]), default=None, help="Start a Dask LocalCluster.")
 @click.option("--allow-failed", is_flag=True, help="Drop failed runs from the fits instead of stopping.")
+@click.option("--no-recentre", is_flag=True,
+              help="Screen around the case's values as given (the paper's workflow), without step 0's common "
+                   "bond-stiffness multiplier.")
 @click.option("--no-progress", is_flag=True)
 @json_option
 def calibrate(case_name, traditional_case, solver, fidelity, jobs, target_from, target, store, folder, scheduler,
-              cluster, allow_failed, no_progress, as_json):
+              cluster, allow_failed, no_recentre, no_progress, as_json):
     """Screen -> steepest ascent -> response surface -> optimum -> validation -> report."""
     config = CampaignConfig(case=case_name, traditional_case=traditional_case, solver=solver, fidelity=fidelity,
                             jobs=jobs, backend="dask" if (scheduler or cluster) else "local", scheduler=scheduler,
-                            allow_failed=allow_failed)
+                            allow_failed=allow_failed, recentre=not no_recentre)
     if target is not None:
         config.target_N = target
     folder = folder or Path("campaigns") / f"{Path(case_name).stem}-{solver}-{fidelity}"
@@ -41,7 +44,8 @@ def calibrate(case_name, traditional_case, solver, fidelity, jobs, target_from, 
     campaign.announce_estimate()
     summary = campaign.run()
     val = summary["validation"]
-    emit({"report": summary["report"], "optimum": summary["surface"]["optimum"],
+    emit({"report": summary["report"], "stiffness_scale": summary["recentre"]["scale"],
+          "optimum": summary["surface"]["optimum"],
           "optimised_force_N": val["optimised_force_N"], "target_N": config.target_N,
           "optimised_error_pct": val["optimised_error_pct"], "runs": summary["runs"]}, as_json,
          text=("optimum: " + ", ".join(f"{k} = {v:.4g}" for k, v in summary["surface"]["optimum"].items())

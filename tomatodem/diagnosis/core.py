@@ -50,8 +50,10 @@ class Simulator:
 
     def requests(self, cases: list) -> list:
         cases = [physical_only(c) for c in cases]
-        specimen = PackingCache(self.store).specimen(cases[0])
-        return [shear_request(c, self.solver, specimen, label={"command": "diagnose", "case": c.meta.name})
+        # A specimen per case: its per-bond values come from the case (a recalibration scales them);
+        # the packing itself is read from the cache.
+        cache = PackingCache(self.store)
+        return [shear_request(c, self.solver, cache.specimen(c), label={"command": "diagnose", "case": c.meta.name})
                 for c in cases]
 
     def refusal(self, case) -> str | None:

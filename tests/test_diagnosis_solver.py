@@ -66,15 +66,15 @@ def test_an_undeclared_effect_is_named_sized_and_removed(bench, effect, value):
     s = diagnose(bench, data, effect)
     assert s["winner"] is not None and s["winner"]["effect"] == effect, s["verdict"]
     assert s["winner"]["value_all_data"] == pytest.approx(value, rel=0.25)
+    # the headline measure, the same for every effect, before and after: the cumulative work's RMSE
+    assert s["work_error_after_J"] <= 0.5 * s["work_error_before_J"]
     if s["winner"]["kind"] == "measurement":
-        # the same simulated curve, transformed: nothing but the noise is left
-        assert s["error_after"] <= 0.5 * s["error_before"]
+        # the same simulated curve, transformed: pointwise, nothing but the noise is left
         assert s["error_after"] == pytest.approx(NOISE_N, rel=0.2)
     else:
-        # a new run is a new realisation of the DEM's bond-by-bond scatter: the pointwise error
-        # keeps that scatter, the error on the scale the parameter acts on is halved
+        # a new run is a new realisation of the DEM's bond-by-bond scatter, which the pointwise
+        # error keeps (docs/diagnosis.md); it still falls
         assert s["error_after"] < 0.8 * s["error_before"]
-        assert s["smoothed_error_after"] <= 0.5 * s["smoothed_error_before"]
     diagnosed = load_case(s["files"]["diagnosed_case"])
     assert diagnosed.effects[effect].to_dict() == {s["winner"]["parameter"]: s["winner"]["value_all_data"]}
     report = Path(s["files"]["report"]).read_text()

@@ -109,9 +109,7 @@ class Diagnosis:
 def make_target(measured, case, window_end_s: float, force_sd_N: float, time_sd_s: float, blocks: int = 10):
     speed = case.test.speed_m_s
     if measured.kind == "curve":
-        # Below one diameter of the largest particle of blade travel a DEM curve is bond-by-bond scatter.
-        largest = max(case.layers[n].particle_diameter_m for n in case.layer_names)
-        return CurveTarget(measured, window_end_s, speed, largest / speed, blocks)
+        return CurveTarget(measured, window_end_s, speed, blocks)
     return PeaksTarget(measured, speed, force_sd_N, time_sd_s)
 
 

@@ -60,8 +60,7 @@ def summary(d, case_name: str, measured_source: str) -> dict:
                                           "value_fit_part": w.value, "value_all_data": d.final_value,
                                           "recalibration": RECALIBRATION[w.kind]},
         "error_before": t.rmse(d.baseline), "error_after": t.rmse(d.final_prediction),
-        "smoothed_error_before": t.smooth_rmse(d.baseline), "smoothed_error_after": t.smooth_rmse(d.final_prediction),
-        "smoothing_s": getattr(t, "smooth_s", None),
+        "work_error_before_J": t.work_rmse(d.baseline), "work_error_after_J": t.work_rmse(d.final_prediction),
         "error_unit": "N (whole-curve RMSE)" if t.kind == "curve" else "sd (RMS of standardised peak residuals)",
         "features": feature_errors(t, d.baseline, d.final_prediction),
         "ranking": ranking, "skipped": d.skipped, "runs": d.runs, "fresh_runs": d.fresh_runs,
@@ -160,11 +159,13 @@ def markdown(s: dict) -> str:
              f"- solver runs: {s['runs']} used, {s['fresh_runs']} run fresh, the rest served from the store", "",
              "## Error before and after", "",
              f"Whole data: {_fmt(s['error_before'])} -> {_fmt(s['error_after'])} {s['error_unit']}."]
-    if s["smoothing_s"]:
-        lines.append(f"Smoothed over {s['smoothing_s']:.3g} s (one largest-particle diameter of blade travel): "
-                     f"{_fmt(s['smoothed_error_before'])} -> {_fmt(s['smoothed_error_after'])} N. A physical effect is "
-                     "fitted with new solver runs, each a new realisation of the DEM's bond-by-bond scatter, so its "
-                     "pointwise error cannot fall below that scatter; the smoothed error is the part it can remove.")
+    if s["work_error_before_J"] is not None:
+        lines.append(f"Cumulative cutting work W(x) = int F dx over the crosshead travel, RMSE over the compared window: "
+                     f"{_fmt(1e3 * s['work_error_before_J'])} -> {_fmt(1e3 * s['work_error_after_J'])} mJ. This is the "
+                     "headline measure: a physical effect is fitted with new solver runs, each a new chaotic "
+                     "realisation of the DEM's bond-by-bond scatter, and two runs a parameter step of 0.001 apart "
+                     "differ pointwise by as much as 0.1-0.3 N, so the pointwise RMSE keeps that scatter however "
+                     "right the parameter is; the work curve is what the parameter moves.")
     lines += ["",
              "| feature | measured | before | after | abs. error before | abs. error after |",
              "|---|---|---|---|---|---|"]

@@ -18,7 +18,7 @@ import pandas as pd
 
 from ..effects import sample
 from ..errors import CaseError
-from ..features import features, moving_average
+from ..features import features
 from . import stats
 from .measured import PEAK_FEATURES, Measured
 
@@ -36,10 +36,8 @@ def curve_features(time_s, force_N, speed_m_s: float) -> dict:
 class CurveTarget:
     kind = "curve"
 
-    def __init__(self, measured: Measured, window_end_s: float, speed_m_s: float, smooth_s: float,
-                 blocks: int = 10):
+    def __init__(self, measured: Measured, window_end_s: float, speed_m_s: float, blocks: int = 10):
         self.speed = speed_m_s
-        self.smooth_s = smooth_s
         inside = measured.time_s <= window_end_s
         self.time_s = measured.time_s[inside]
         self.force_N = measured.force_N[inside]
@@ -71,11 +69,15 @@ class CurveTarget:
     def rmse(self, prediction) -> float:
         return math.sqrt(self.loss(prediction, "all"))
 
-    def smooth_rmse(self, prediction) -> float:
-        """RMSE of the residual averaged over ``smooth_s``: the error left on the scale a physical
-        parameter acts on, without the bond-by-bond scatter below it."""
-        window = max(1, int(round(self.smooth_s / np.median(np.diff(self.time_s)))))
-        return float(np.sqrt(np.mean(moving_average(self.residual(prediction), window) ** 2)))
+    def work_rmse(self, prediction) -> float:
+        """RMSE (J) between the measured and the model's cumulative cutting work W(x) = int_0^x F dx'
+        over the crosshead travel x = v t of the whole compared window: the running impulse times
+        the speed. The error measure of the report's headline (docs/diagnosis.md): pointwise, two
+        DEM runs a parameter step of 0.001 apart differ by 0.09-0.28 N RMS (measured here), as much
+        as a model that misses the effect entirely, so a pointwise RMSE cannot tell a right
+        parameter from a wrong one; the work curve can, and its noise floor is the white noise's
+        random walk, sigma v dt sqrt(n / 2) (2 uJ for the tests' data), far below any model error."""
+        return self.speed * math.sqrt(self.loss(prediction, "all", impulse=True))
 
     def features(self, prediction) -> dict:
         return curve_features(self.time_s, prediction, self.speed)
@@ -127,7 +129,9 @@ class PeaksTarget:
     def features(self, prediction) -> dict:
         return dict(prediction)
 
-    smooth_rmse = rmse  # peaks have no scatter to smooth
+    def work_rmse(self, prediction) -> None:
+        """Peaks carry no curve to integrate: their error measure is ``rmse``."""
+        return None
 
     def judge(self, baseline, candidate, k: int) -> dict:
         n_held = len(self.parts["held_out"])

@@ -18,6 +18,7 @@ from click.testing import CliRunner
 
 from tomatodem.case import load_case
 from tomatodem.cli import cli
+from tomatodem.diagnosis.recalibrate import stiffness_scaled
 from tomatodem.diagnosis.targets import curve_features
 from tomatodem.errors import CaseError
 
@@ -52,9 +53,9 @@ def synth(bench, name, effects, seed):
     return out
 
 
-def diagnose(bench, measured, name, candidates=CANDIDATES):
-    args = ["diagnose", "--case", bench["case"], "--measured", measured, "--out", bench["root"] / f"out-{name}",
-            "--store", bench["store"], "--no-progress", "--json"]
+def diagnose(bench, measured, name, candidates=CANDIDATES, case=None, extra=()):
+    args = ["diagnose", "--case", case or bench["case"], "--measured", measured, "--out", bench["root"] / f"out-{name}",
+            "--store", bench["store"], "--no-progress", "--json", *extra]
     for c in candidates:
         args += ["--candidate", c]
     return invoke(*args)
@@ -67,7 +68,7 @@ def test_an_undeclared_effect_is_named_sized_and_removed(bench, effect, value):
     assert s["winner"] is not None and s["winner"]["effect"] == effect, s["verdict"]
     assert s["winner"]["value_all_data"] == pytest.approx(value, rel=0.25)
     # the headline measure, the same for every effect, before and after: the cumulative work's RMSE
-    assert s["work_error_after_J"] <= 0.5 * s["work_error_before_J"]
+    assert s["headline_error_after"] <= 0.5 * s["headline_error_before"]
     if s["winner"]["kind"] == "measurement":
         # the same simulated curve, transformed: pointwise, nothing but the noise is left
         assert s["error_after"] == pytest.approx(NOISE_N, rel=0.2)
@@ -77,12 +78,48 @@ def test_an_undeclared_effect_is_named_sized_and_removed(bench, effect, value):
         assert s["error_after"] < 0.8 * s["error_before"]
     diagnosed = load_case(s["files"]["diagnosed_case"])
     assert diagnosed.effects[effect].to_dict() == {s["winner"]["parameter"]: s["winner"]["value_all_data"]}
+    r = s["recalibration"]
+    if s["winner"]["kind"] == "measurement":
+        assert r is None  # times move, forces do not: the calibrated response still holds
+    else:
+        # the stiffness search met the calibrated response (the largest peak) better than the
+        # effect alone; it is kept only if the curve as a whole is fitted no worse
+        assert len(r["runs"]) >= 2 and r["abs_error_after"] < r["abs_error_before"]
+        assert r["adopted"] == (r["headline_error_after"] <= r["headline_error_before"])
+        factor = r["stiffness_factor"] if r["adopted"] else 1.0
+        assert diagnosed.bonds.xylem_xylem.kn_N_m3 == pytest.approx(factor * load_case(TINY_CASE).bonds.xylem_xylem.kn_N_m3)
     report = Path(s["files"]["report"]).read_text()
     assert effect in report and "Error before and after" in report
     for png in ("curves_png", "residual_png", "signatures_png"):
         assert Path(s["files"][png]).stat().st_size > 1000
     ranked = [r["effect"] for r in s["ranking"]]
     assert ranked[0] == effect and sorted(ranked) == sorted(CANDIDATES)
+
+
+def test_a_physical_effect_is_recalibrated_towards_the_true_stiffness(bench, tmp_path):
+    # A case calibrated without the damping the stem has: its bonds 0.8 times too soft. The
+    # diagnosis adds damping (over-sized, it makes up for the soft bonds), then the stiffness
+    # search restores the first peak and moves the bonds back towards the truth's 1 / 0.8.
+    truth = load_case(TINY_CASE)
+    soft = tmp_path / "soft.toml"
+    soft.write_text(stiffness_scaled(truth, 0.8).to_toml())
+    data = synth(bench, "bond_damping", ["bond_damping=0.75"], seed=11)
+    s = diagnose(bench, data, "soft", candidates=("compliance", "trigger_offset", "bond_damping"),
+                 case=soft, extra=("--recalibrate-on", "first_peak_force_N"))
+    assert s["winner"]["effect"] == "bond_damping"
+    r = s["recalibration"]
+    assert r["response"] == "first_peak_force_N"
+    assert r["target"] == pytest.approx(s["features"][0]["measured"]) and s["features"][0]["feature"] == r["response"]
+    assert 1.0 < r["stiffness_factor"] <= 1.0 / 0.8 * 1.1
+    assert r["abs_error_after"] < 0.5 * r["abs_error_before"]
+    # ... and the curve as a whole is fitted better, so the recalibrated model is the one written
+    assert r["adopted"] and r["headline_error_after"] < r["headline_error_before"]
+    diagnosed = load_case(s["files"]["diagnosed_case"])
+    for pair in truth.bond_type_names:
+        for key in ("kn_N_m3", "ks_N_m3"):
+            assert getattr(diagnosed.bonds[pair], key) == pytest.approx(0.8 * r["stiffness_factor"] * getattr(truth.bonds[pair], key))
+    assert diagnosed.effects["bond_damping"].to_dict() == {"damping_ratio": s["winner"]["value_all_data"]}
+    assert "adopted" in Path(s["files"]["report"]).read_text()
 
 
 def test_data_without_an_effect_gets_none(bench):

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tomatodem.diagnosis import stats
+from tomatodem.diagnosis import recalibrate, stats
 from tomatodem.diagnosis.measured import curve_from_table, peaks_from_table
 from tomatodem.errors import CaseError
 
@@ -91,3 +91,32 @@ def test_peaks_file_maps_first_and_second_peak():
                        "max_force_N": 28.9, "max_force_time_s": 3.93}
     with pytest.raises(CaseError):
         peaks_from_table(df.iloc[:1])
+
+
+def _search(response, target, start=1.0, steps=10):
+    """Run next_scale on an analytic response until it stops: the history and the reason."""
+    history = [(start, response(start))]
+    for _ in range(steps):
+        scale, why = recalibrate.next_scale(history, target)
+        if scale is None:
+            return history, why
+        history.append((scale, response(scale)))
+    raise AssertionError(f"no stop after {steps} steps: {history}")
+
+
+def test_the_stiffness_search_meets_a_power_law_within_tolerance_in_a_few_runs():
+    history, why = _search(lambda s: 2.0 * s**0.5, 1.2)
+    assert "within" in why and len(history) - 1 <= recalibrate.MAX_RUNS
+    assert history[-1][1] == pytest.approx(1.2, rel=recalibrate.REL_TOL)
+    assert history[-1][0] == pytest.approx(0.6**2, rel=0.03)
+
+
+def test_the_stiffness_search_stops_when_the_response_falls_with_stiffness():
+    history, why = _search(lambda s: 2.0 / s, 1.0)
+    assert "does not rise" in why and len(history) == 2
+
+
+def test_the_stiffness_search_stops_at_the_allowed_factors():
+    history, why = _search(lambda s: 2.0 * s**0.01, 1.0)
+    assert "beyond the allowed factors" in why
+    assert history[-1][0] == pytest.approx(recalibrate.SCALE_BOUNDS[0])

@@ -9,6 +9,7 @@ from ..case import load_case
 from ..diagnosis import report
 from ..diagnosis.core import GRID_POINTS, Simulator, diagnose as run_diagnosis
 from ..diagnosis.measured import load_measured
+from ..diagnosis.recalibrate import RESPONSES
 from ..effects import EFFECTS_CATALOG
 from ..errors import CaseError
 from ..shear import default_store
@@ -38,13 +39,16 @@ def _positive(field, value):
               help="Peaks data: uncertainty of a measured peak force (N).")
 @click.option("--peak-time-sd", "time_sd_s", type=float, default=0.1, show_default=True,
               help="Peaks data: uncertainty of a measured peak time (s).")
+@click.option("--recalibrate-on", type=click.Choice(RESPONSES), default=RESPONSES[0], show_default=True,
+              help="The response the case was calibrated to; after a physical effect is added, the bond "
+                   "stiffnesses are refitted so the model meets its measured value again.")
 @click.option("--jobs", type=click.IntRange(1, 1024), default=None, help="Solver processes at a time (default: cores).")
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run store (default: $TOMATODEM_STORE or ./runs).")
 @click.option("--no-progress", is_flag=True)
 @json_option
-def diagnose(case_name, measured_path, solver, out, candidates, grid_points, force_sd_N, time_sd_s, jobs, store,
-             no_progress, as_json):
+def diagnose(case_name, measured_path, solver, out, candidates, grid_points, force_sd_N, time_sd_s, recalibrate_on,
+             jobs, store, no_progress, as_json):
     """Fit each missing effect to MEASURED, keep the one that beats the noise, report before/after."""
     case = load_case(case_name)
     _positive("peak-force-sd", force_sd_N)
@@ -53,13 +57,19 @@ def diagnose(case_name, measured_path, solver, out, candidates, grid_points, for
     out = out or Path(f"diagnosis-{case.meta.name}")
     sim = Simulator(store or default_store(), solver, jobs=jobs, progress=not no_progress)
     d = run_diagnosis(case, measured, sim, candidates=list(candidates) or None, force_sd_N=force_sd_N,
-                      time_sd_s=time_sd_s, grid_points=grid_points)
+                      time_sd_s=time_sd_s, grid_points=grid_points, recalibrate_on=recalibrate_on)
     s = report.write(d, out, case.meta.name, measured.source)
     (out / "diagnosis.json").write_text(_json(s))
     rows = [f"  {r['rank']}. {r['effect']:<15} {r['parameter']} = {r['value']:<11.4g} dBIC {r['delta_bic']:+9.1f}  "
             f"{'accepted' if r['accepted'] else 'refused'}" for r in s["ranking"]]
+    r = s["recalibration"]
+    recal = [] if r is None else [
+        f"recalibration on {r['response']}: stiffness factor {r['stiffness_factor']:.4g}, "
+        f"{r['value_before']:.4g} -> {r['value_after']:.4g} N (measured {r['target']:.4g} N), "
+        f"{'adopted' if r['adopted'] else 'not adopted'}"]
     text = "\n".join([f"verdict: {s['verdict']}",
-                      f"error: {s['error_before']:.4g} -> {s['error_after']:.4g} {s['error_unit']}"] + rows
+                      f"headline error: {s['headline_error_before']:.4g} -> {s['headline_error_after']:.4g} {s['headline_unit']}",
+                      f"error: {s['error_before']:.4g} -> {s['error_after']:.4g} {s['error_unit']}"] + recal + rows
                      + [f"report: {out / 'report.md'}"])
     emit(s, as_json, text=text)
 

@@ -16,6 +16,8 @@ Every candidate is fitted on the fitting part of the data and judged on the held
 n_eff = n (1 - rho) / (1 + rho) from the lag-1 autocorrelation of its residual, falls by more
 than 6 and (2) its held-out error falls by more than twice the noise's own scatter of that error.
 The accepted candidate with the lowest BIC wins; none accepted means no effect is needed.
+A physical winner is then recalibrated: the bond stiffnesses refitted so the model with the
+effect meets the calibrated response again (recalibrate.py).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from ..runner.core import run_all
 from ..shear import PackingCache, shear_features, shear_request
 from ..solvers import backend
 from . import stats
+from .recalibrate import RESPONSES, Recalibration, recalibrate
 from .targets import CurveTarget, PeaksTarget
 
 # Runs per physical effect before the vertex run. A DEM curve depends chaotically on its
@@ -46,7 +49,11 @@ class Simulator:
         self.store, self.solver, self.jobs, self.progress = store, solver, jobs, progress
         self.template, _ = backend(solver)
         self.requested: set = set()   # distinct run ids asked for, from the store or fresh
-        self.fresh = 0                # of which the solver ran
+        self.ran: set = set()         # of which the solver ran (a set: a batch may ask for one run twice)
+
+    @property
+    def fresh(self) -> int:
+        return len(self.ran)
 
     def requests(self, cases: list) -> list:
         cases = [physical_only(c) for c in cases]
@@ -71,7 +78,7 @@ class Simulator:
         requests = self.requests(cases)
         results = run_all(self.store, requests, jobs=self.jobs, features=shear_features, progress=self.progress)
         self.requested.update(r.run_id for r in results)
-        self.fresh += sum(not r.from_store for r in results)
+        self.ran.update(r.run_id for r in results if not r.from_store)
         tables = [self.template.read(r.folder).table for r in results]
         return [(t["time_s"].to_numpy(float), t["force_N"].to_numpy(float)) for t in tables]
 
@@ -100,10 +107,11 @@ class Diagnosis:
     final_value: float | None     # the winner's parameter refitted on all the data
     final_curve: tuple
     final_prediction: object
-    diagnosed_case: object | None
+    diagnosed_case: object | None  # the case to use next: with the effect (recalibrated if adopted)
     runs: int                     # distinct solver runs the diagnosis used
     fresh_runs: int               # of which the solver ran (the rest came from the store)
     skipped: dict = field(default_factory=dict)   # candidate -> why the solver cannot run it
+    recalibration: Recalibration | None = None    # a physical winner's stiffness recalibration
 
 
 def make_target(measured, case, window_end_s: float, force_sd_N: float, time_sd_s: float, blocks: int = 10):
@@ -125,8 +133,9 @@ def _vertex_value(effect, values, losses) -> float:
 class _Fitter:
     """Fits candidates of one diagnosis: the measured target, the baseline curve, the runs so far."""
 
-    def __init__(self, sim, case, target, bare):
+    def __init__(self, sim, case, target, bare, recalibrate_on: str):
         self.sim, self.case, self.target, self.bare = sim, case, target, bare
+        self.recalibrate_on = recalibrate_on   # the feature a recalibration restores
         self.declared = case.effects.to_dict()
         self.speed = case.test.speed_m_s
         self.points: dict = {}    # physical effect -> {value: (curve, prediction)}
@@ -159,13 +168,27 @@ class _Fitter:
         self.add_runs(vertices)
         return {e.name: min(self.points[e.name], key=lambda v: self.loss(e, v, part)) for e in effects}
 
+    def evaluate(self, case) -> tuple:
+        """(recorded curve, prediction, value of the recalibrated response) of one more run."""
+        curve = self.record(*self.sim.curves([case])[0])
+        prediction = self.target.predict(*curve)
+        return curve, prediction, self.response(prediction)
+
+    def response(self, prediction) -> float:
+        return float(self.target.features(prediction)[self.recalibrate_on])
+
     def loss(self, e, value, part):
         """A physical candidate's fitting loss: on the impulse, not pointwise (targets.py)."""
         return self.target.loss(self.points[e.name][value][1], part, impulse=True)
 
 
 def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None, force_sd_N: float = 1.0,
-             time_sd_s: float = 0.1, blocks: int = 10, grid_points: int = GRID_POINTS) -> Diagnosis:
+             time_sd_s: float = 0.1, blocks: int = 10, grid_points: int = GRID_POINTS,
+             recalibrate_on: str = RESPONSES[0]) -> Diagnosis:
+    """``recalibrate_on``: the response the case was calibrated to (the campaign's is the largest
+    force, ``max_force_N``), restored after a physical effect is added."""
+    if recalibrate_on not in RESPONSES:
+        raise CaseError("recalibrate-on", f"expected one of {', '.join(RESPONSES)}, got {recalibrate_on!r}")
     declared = case.effects.to_dict()
     unknown = [n for n in (candidates or []) if n not in EFFECTS_CATALOG]
     if unknown:
@@ -188,7 +211,7 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
     recorded = measured_curve(*bare, declared, case.test.speed_m_s)
     target = make_target(measured, case, recorded[0][-1], force_sd_N, time_sd_s, blocks)
     baseline = target.predict(*recorded)
-    fitter = _Fitter(sim, case, target, bare)
+    fitter = _Fitter(sim, case, target, bare, recalibrate_on)
     fitter.add_runs(grid)
 
     found = []
@@ -212,7 +235,7 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
         if c.accepted and c is not winner:
             c.reason += f"; but {winner.name} explains the data better (lower BIC)"
 
-    final_value, final_curve, final_prediction, diagnosed = None, recorded, baseline, None
+    final_value, final_curve, final_prediction, diagnosed, recalibration = None, recorded, baseline, None, None
     if winner is not None:
         # Recalibration of the winner: its parameter refitted on all the data (fitting and held-out parts).
         e = EFFECTS_CATALOG[winner.name]
@@ -224,8 +247,17 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
             final_value = fitter.fit_physical([e], "all")[e.name]
             final_curve, final_prediction = fitter.points[e.name][final_value]
         diagnosed = _effect_case(case, e, final_value)
+        if e.kind != MEASUREMENT:
+            # The effect changed forces: the bond stiffnesses, calibrated without it, are refitted
+            # so the model with it meets the calibrated response again (kept if the data as a
+            # whole are fitted no worse).
+            recalibration = recalibrate(diagnosed, recalibrate_on, target.measured_features[recalibrate_on],
+                                        (final_curve, final_prediction, fitter.response(final_prediction)),
+                                        fitter.evaluate, target.headline_error)
+            if recalibration.adopted:
+                diagnosed = recalibration.case
     return Diagnosis(target, recorded, baseline, found, winner, final_value, final_curve, final_prediction,
-                     diagnosed, len(sim.requested), sim.fresh, skipped)
+                     diagnosed, len(sim.requested), sim.fresh, skipped, recalibration)
 
 
 def _verdict(j: dict) -> tuple[bool, str]:

@@ -19,11 +19,23 @@ RECALIBRATION = {
     MEASUREMENT: "its parameter refitted on all the data. The calibrated bond parameters stay: a "
                  "measurement effect moves times, not forces, and the paper's calibration targets a force, "
                  "so re-running the campaign would return the same optimum.",
-    PHYSICAL: "its parameter refitted on all the data with one more solver run at the parabola vertex. "
-              "A physical effect changes forces too, so the bond parameters calibrated without it are "
-              "now biased: run the calibration campaign again on the diagnosed case "
-              "(it declares the effect) to recalibrate them.",
+    PHYSICAL: "its parameter refitted on all the data with one more solver run at the parabola vertex; "
+              "then, because a physical effect changes forces too, every bond's kn and ks multiplied by one "
+              "factor, found by a secant search of a few solver runs, so the model with the effect meets the "
+              "calibrated response again (below).",
 }
+
+
+def recalibration_summary(d) -> dict | None:
+    r, t = d.recalibration, d.target
+    if r is None:
+        return None
+    return {"response": r.response, "target": r.target, "stiffness_factor": r.scale,
+            "value_before": r.value_before, "value_after": r.value_after,
+            "abs_error_before": abs(r.value_before - r.target), "abs_error_after": abs(r.value_after - r.target),
+            "runs": [{"stiffness_factor": f, r.response: v} for f, v in r.runs], "stop": r.stop,
+            "headline_error_before": r.error_before, "headline_error_after": r.error_after, "adopted": r.adopted,
+            "error_after": t.rmse(r.prediction), "features": feature_errors(t, d.final_prediction, r.prediction)}
 
 
 def feature_errors(target, before, after) -> list[dict]:
@@ -60,9 +72,11 @@ def summary(d, case_name: str, measured_source: str) -> dict:
                                           "value_fit_part": w.value, "value_all_data": d.final_value,
                                           "recalibration": RECALIBRATION[w.kind]},
         "error_before": t.rmse(d.baseline), "error_after": t.rmse(d.final_prediction),
-        "work_error_before_J": t.work_rmse(d.baseline), "work_error_after_J": t.work_rmse(d.final_prediction),
+        "headline_error_before": t.headline_error(d.baseline), "headline_error_after": t.headline_error(d.final_prediction),
+        "headline_unit": t.headline_unit,
         "error_unit": "N (whole-curve RMSE)" if t.kind == "curve" else "sd (RMS of standardised peak residuals)",
         "features": feature_errors(t, d.baseline, d.final_prediction),
+        "recalibration": recalibration_summary(d),
         "ranking": ranking, "skipped": d.skipped, "runs": d.runs, "fresh_runs": d.fresh_runs,
         "run_loss": ("mean square of the impulse residual (N^2 s^2)" if t.kind == "curve" else "chi^2 of the peaks"),
     }
@@ -95,6 +109,9 @@ def plot_curves(d, path: Path) -> None:
     ax.plot(*d.baseline_curve, lw=1.0, label="model before")
     if d.winner is not None:
         ax.plot(*d.final_curve, lw=1.0, label=f"model + {d.winner.name}")
+    if d.recalibration is not None and d.recalibration.scale != 1.0:
+        adopted = "" if d.recalibration.adopted else " (not adopted)"
+        ax.plot(*d.recalibration.curve, lw=1.0, label=f"model + {d.winner.name}, recalibrated{adopted}")
     _finish(fig, ax, path, "blade force (N)")
 
 
@@ -158,14 +175,17 @@ def markdown(s: dict) -> str:
              f"- rule: {s['rule']}",
              f"- solver runs: {s['runs']} used, {s['fresh_runs']} run fresh, the rest served from the store", "",
              "## Error before and after", "",
-             f"Whole data: {_fmt(s['error_before'])} -> {_fmt(s['error_after'])} {s['error_unit']}."]
-    if s["work_error_before_J"] is not None:
-        lines.append(f"Cumulative cutting work W(x) = int F dx over the crosshead travel, RMSE over the compared window: "
-                     f"{_fmt(1e3 * s['work_error_before_J'])} -> {_fmt(1e3 * s['work_error_after_J'])} mJ. This is the "
-                     "headline measure: a physical effect is fitted with new solver runs, each a new chaotic "
-                     "realisation of the DEM's bond-by-bond scatter, and two runs a parameter step of 0.001 apart "
-                     "differ pointwise by as much as 0.1-0.3 N, so the pointwise RMSE keeps that scatter however "
-                     "right the parameter is; the work curve is what the parameter moves.")
+             f"**Headline: {_fmt(s['headline_error_before'])} -> {_fmt(s['headline_error_after'])} {s['headline_unit']}** "
+             "(the model before against the model with the effect, before any recalibration)."]
+    if s["measured_kind"] == "curve":
+        lines += ["", f"Pointwise: {_fmt(s['error_before'])} -> {_fmt(s['error_after'])} {s['error_unit']}.", "",
+                  "The headline is the RMSE between the measured and the model's cumulative cutting work "
+                  "W(x) = int_0^x F dx' over the crosshead travel, on the whole compared window. A physical effect is "
+                  "fitted with new solver runs, each a new chaotic realisation of the DEM's bond-by-bond scatter: "
+                  "two runs a parameter step of 0.001 apart differ pointwise by 0.09-0.28 N on the test specimen, "
+                  "as much as a model without the effect, so the pointwise RMSE keeps that scatter however right "
+                  "the parameter is. The work curve is what the parameter moves; its noise floor is the noise's "
+                  "random walk."]
     lines += ["",
              "| feature | measured | before | after | abs. error before | abs. error after |",
              "|---|---|---|---|---|---|"]
@@ -178,6 +198,21 @@ def markdown(s: dict) -> str:
                   f"`[effects.{w['effect']}] {w['parameter']} = {w['value_all_data']:.6g}` "
                   f"(fitting part alone: {w['value_fit_part']:.6g}); written to `diagnosed-case.toml`.", "",
                   f"Recalibration ({w['kind']} effect): {w['recalibration']}"]
+    r = s["recalibration"]
+    if r:
+        verdict = ("**adopted**: `diagnosed-case.toml` is the recalibrated model" if r["adopted"] else
+                   "not adopted: `diagnosed-case.toml` keeps the calibrated stiffnesses, " +
+                   ("no factor was found" if r["stiffness_factor"] == 1.0 else
+                    "because the recalibrated model fits the measured data as a whole worse"))
+        lines += ["", f"Recalibrated response: {r['response']}, measured {_fmt(r['target'])} N. Best bond stiffness factor "
+                      f"{r['stiffness_factor']:.4g}: {r['response']} {_fmt(r['value_before'])} -> {_fmt(r['value_after'])} N "
+                      f"(abs. error {_fmt(r['abs_error_before'])} -> {_fmt(r['abs_error_after'])} N); search stopped: "
+                      f"{r['stop']}. Headline error {_fmt(r['headline_error_before'])} -> "
+                      f"{_fmt(r['headline_error_after'])} {s['headline_unit']}, pointwise {_fmt(r['error_after'])} "
+                      f"{s['error_unit']}; {verdict}.",
+                  "", "| run | stiffness factor | " + r["response"] + " |", "|---|---|---|"]
+        lines += [f"| {i} | {run['stiffness_factor']:.4g} | {_fmt(run[r['response']])} |"
+                  for i, run in enumerate(r["runs"])]
     lines += ["", "## Candidates, ranked by BIC", "",
               "| rank | effect | kind | fitted | held-out error | dBIC | n_eff | verdict |", "|---|---|---|---|---|---|---|---|"]
     for r in s["ranking"]:

@@ -79,6 +79,9 @@ class CurveTarget:
         random walk, sigma v dt sqrt(n / 2) (2 uJ for the tests' data), far below any model error."""
         return self.speed * math.sqrt(self.loss(prediction, "all", impulse=True))
 
+    headline_error = work_rmse
+    headline_unit = "J (RMSE of the cumulative work)"
+
     def features(self, prediction) -> dict:
         return curve_features(self.time_s, prediction, self.speed)
 
@@ -129,9 +132,9 @@ class PeaksTarget:
     def features(self, prediction) -> dict:
         return dict(prediction)
 
-    def work_rmse(self, prediction) -> None:
-        """Peaks carry no curve to integrate: their error measure is ``rmse``."""
-        return None
+    # Peaks carry no curve to integrate: the standardised RMS is their one error measure.
+    headline_error = rmse
+    headline_unit = "sd (RMS of standardised peak residuals)"
 
     def judge(self, baseline, candidate, k: int) -> dict:
         n_held = len(self.parts["held_out"])

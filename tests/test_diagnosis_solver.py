@@ -5,8 +5,9 @@ data without an effect must come back with none.
 One 3 mm specimen at 2000x speed-up and a 6 mm stroke (reference/measured/tiny-case.toml, the
 case of the docs' examples); every test shares one run store, so a
 physical candidate's grid runs once for the whole session and each data set adds only its
-vertex runs. Two physical candidates beside the two measurement ones keep the session near a
-minute on two cores; the CLI's default tries all seven.
+vertex runs. Two physical candidates beside the two measurement ones, and one mis-calibrated
+case for the recalibration, keep the session near two minutes on two cores; the CLI's default
+tries all seven.
 """
 
 import json

@@ -44,3 +44,24 @@ def test_synth_refuses_bad_effects(tmp_path, effect, field):
                     "--store", tmp_path / "store")
     assert res.returncode == 2 and res.stderr.startswith(f"error: {field}"), res.stderr
     assert not (tmp_path / "store").exists()
+
+
+def test_diagnose_refuses_an_unknown_recalibration_response(tmp_path):
+    res = tomatodem("diagnose", "--case", "paper-enhanced", "--measured", PEAKS, "--recalibrate-on", "work_J",
+                    "--store", tmp_path / "store")
+    assert res.returncode == 2 and "--recalibrate-on" in res.stderr
+    assert "max_force_N" in res.stderr and "first_peak_force_N" in res.stderr
+    assert not (tmp_path / "store").exists()
+
+
+def test_the_diagnosis_refuses_an_unknown_recalibration_response_before_any_run(tmp_path):
+    from tomatodem.case import load_case
+    from tomatodem.diagnosis.core import Simulator, diagnose
+    from tomatodem.diagnosis.measured import load_measured
+    from tomatodem.errors import CaseError
+
+    case = load_case("paper-enhanced")
+    with pytest.raises(CaseError) as err:
+        diagnose(case, load_measured(PEAKS, case.test.speed_m_s), Simulator(tmp_path / "store"), recalibrate_on="work_J")
+    assert err.value.field == "recalibrate-on" and "max_force_N" in str(err.value)
+    assert not (tmp_path / "store").exists()

@@ -237,7 +237,7 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
 
     final_value, final_curve, final_prediction, diagnosed, recalibration = None, recorded, baseline, None, None
     if winner is not None:
-        # Recalibration of the winner: its parameter refitted on all the data (fitting and held-out parts).
+        # The winner's parameter refitted on all the data (fitting and held-out parts).
         e = EFFECTS_CATALOG[winner.name]
         if e.kind == MEASUREMENT:
             final_value = fitter.fit_measurement(e, "all")

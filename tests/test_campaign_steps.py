@@ -4,9 +4,7 @@ import pytest
 
 from tomatodem.campaign.steps import (MIN_FRACTION_OF_CENTRE, ascent_step, bracket, centre_replicate_index,
                                       response_surface_design, screen_design, validation_table)
-from tomatodem.campaign import steps
 from tomatodem.case import load_case
-from tomatodem.errors import CaseError
 
 
 def test_bracket_is_the_closest_point_and_its_neighbours():
@@ -65,36 +63,3 @@ def test_validation_errors_in_percent():
     assert row["second_force_N_error_pct"] == pytest.approx(10.0)
     assert row["second_time_s_error_pct"] == pytest.approx(0.0)
 
-
-def test_stiffness_scale_multiplies_every_kn_and_ks_and_nothing_else():
-    case = load_case("paper-enhanced")
-    values = steps.stiffness_scaled(case, 40.0)
-    assert len(values) == 2 * len(case.bond_type_names)
-    scaled = case.with_values(values)
-    for name in case.bond_type_names:
-        assert scaled.bonds[name].kn_N_m3 == pytest.approx(40 * case.bonds[name].kn_N_m3, rel=1e-15)
-        assert scaled.bonds[name].ks_N_m3 == pytest.approx(40 * case.bonds[name].ks_N_m3, rel=1e-15)
-        assert scaled.bonds[name].sigma_max_Pa == case.bonds[name].sigma_max_Pa
-
-
-def test_recentring_secant_solves_a_power_law_in_one_step():
-    # F = 0.4 s^1.07 (the measured bonded regime): from two bonded points the secant is exact.
-    law = lambda s: 0.4 * s**1.07
-    s_next = steps.next_stiffness_scale([30.0, 100.0], [law(30.0), law(100.0)], 28.9)
-    assert law(s_next) == pytest.approx(28.9, rel=1e-12)
-
-
-def test_recentring_assumes_proportionality_from_the_contact_regime():
-    # At Table 1 the force is the contacts' (barely feels s): a secant through it would overshoot.
-    assert steps.next_stiffness_scale([1.0], [1.8], 28.9) == pytest.approx(28.9 / 1.8)
-    assert steps.next_stiffness_scale([1.0, 16.0], [1.8, 6.5], 28.9) == pytest.approx(16.0 * 28.9 / 6.5)
-
-
-def test_recentring_step_is_capped():
-    assert steps.next_stiffness_scale([1.0], [1e-4], 28.9) == pytest.approx(steps.MAX_SCALE_STEP)
-    assert steps.next_stiffness_scale([1.0], [1e4], 28.9) == pytest.approx(1 / steps.MAX_SCALE_STEP)
-
-
-def test_recentring_refuses_non_positive_responses():
-    with pytest.raises(CaseError, match="recentre"):
-        steps.next_stiffness_scale([1.0], [0.0], 28.9)

@@ -19,7 +19,7 @@ from click.testing import CliRunner
 
 from tomatodem.case import load_case
 from tomatodem.cli import cli
-from tomatodem.diagnosis.recalibrate import stiffness_scaled
+from tomatodem.stiffness import scaled as stiffness_scaled
 from tomatodem.diagnosis.targets import curve_features
 from tomatodem.errors import CaseError
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .. import reference
+from .. import reference, stiffness
 from ..case import load_case
 from ..case.factors import FACTORS, factor
 from ..doe.anova import analyse_screen
@@ -42,6 +42,10 @@ from . import steps
 from .steps import RESPONSE, code_name
 
 PROBE_FRACTION = 20
+# Re-centring: factors on Table 1's stiffnesses it may try, and the fraction of the target below
+# which a run's force is taken to be the contacts' rather than the bonds' (no slope through it).
+RECENTRE_BOUNDS = (1e-2, 1e4)
+RECENTRE_TRUSTED = 0.25
 
 
 @dataclass
@@ -182,7 +186,7 @@ class Campaign:
         scales, responses = [], []
         scale = 1.0
         while True:
-            case = self.published.with_values(steps.stiffness_scaled(self.published, scale))
+            case = self.published.with_values(stiffness.scaled_values(self.published, scale))
             (feats,) = self.evaluate([case], [{"step": "recentre", "scale": scale}])
             if feats is None or not np.isfinite(feats["max_force_N"]) or feats["max_force_N"] <= 0:
                 raise CaseError("recentre", f"the run at stiffness x{scale:g} gave no force: cannot re-centre")
@@ -192,15 +196,18 @@ class Campaign:
             close = abs(responses[-1] / cfg.target_N - 1) <= cfg.recentre_tolerance
             if close or len(scales) >= cfg.recentre_runs:
                 break
+            proposal, why = stiffness.next_scale(list(zip(scales, responses)), cfg.target_N, cfg.recentre_tolerance,
+                                                 RECENTRE_BOUNDS, trusted_fraction=RECENTRE_TRUSTED)
             # Three significant figures: the case files a user reads get round numbers.
-            scale = float(f"{steps.next_stiffness_scale(scales, responses, cfg.target_N):.3g}")
-            if scale in scales:
+            scale = float(f"{proposal:.3g}") if proposal is not None else None
+            if scale is None or scale in scales:
+                self.say(f"  search stopped: {why or 'the next factor rounds to one already run'}")
                 break
         best = int(np.argmin(np.abs(np.log(np.asarray(responses) / cfg.target_N))))
         scale = scales[best]
-        self.centre = self.published.with_values(steps.stiffness_scaled(self.published, scale))
+        self.centre = self.published.with_values(stiffness.scaled_values(self.published, scale))
         self.traditional = self.traditional_published.with_values(
-            steps.stiffness_scaled(self.traditional_published, scale))
+            stiffness.scaled_values(self.traditional_published, scale))
         df = pd.DataFrame({"run": np.arange(1, len(scales) + 1), "stiffness_scale": scales, RESPONSE: responses})
         self.write_csv(df, "recentre.csv")
         (self.folder / "centre.toml").write_text(self.centre.to_toml())

@@ -38,50 +38,6 @@ def natural_values(row: pd.Series, codes: list[str]) -> dict[str, float]:
     return {factor(c).field: float(row[natural_column_name(code_name(c))]) for c in codes}
 
 
-def stiffness_scaled(case, scale: float) -> dict[str, float]:
-    """{case field: value} multiplying every bond type's k_n and k_s by ``scale``: the
-    stiffnesses keep the case's (Table 1's) ratios between layers and between normal and shear."""
-    out = {}
-    for name in case.bond_type_names:
-        bond = case.bonds[name]
-        out[f"bonds.{name}.kn_N_m3"] = bond.kn_N_m3 * scale
-        out[f"bonds.{name}.ks_N_m3"] = bond.ks_N_m3 * scale
-    return out
-
-
-# One re-centring step multiplies the stiffness by at most this (and divides by at most this).
-MAX_SCALE_STEP = 100.0
-# The re-centring secant trusts two points only when both carry this fraction of the target
-# and their slope is a power in this range.
-BONDED_FRACTION = 0.25
-EXPONENT_RANGE = (0.5, 2.0)
-
-
-def next_stiffness_scale(scales: list[float], responses: list[float], target: float) -> float:
-    """The next common stiffness multiplier of the re-centring search.
-
-    Once bonds carry the load, the peak force follows a power law of the bond stiffness
-    (measured on the quick segment: exponent 1.07 between 30x and 100x Table 1), so the search
-    is a secant on log F against log s through the two points nearest the target, when both
-    give at least ``BONDED_FRACTION`` of the target and the slope is a plausible power
-    (``EXPONENT_RANGE``). Otherwise, e.g. from Table 1's values where the contacts carry the
-    force and it barely feels the bonds, it assumes F proportional to s. A step is capped at
-    ``MAX_SCALE_STEP`` either way.
-    """
-    s = np.asarray(scales, float)
-    f = np.asarray(responses, float)
-    if s.size == 0 or s.size != f.size or not np.all(np.isfinite(f)) or np.any(f <= 0) or np.any(s <= 0):
-        raise CaseError("recentre", "need matching positive scales and responses")
-    near = np.argsort(np.abs(np.log(f / target)))[:2]
-    exponent = 1.0
-    if near.size == 2 and s[near[0]] != s[near[1]] and np.all(f[near] >= BONDED_FRACTION * target):
-        slope = float(np.log(f[near[0]] / f[near[1]]) / np.log(s[near[0]] / s[near[1]]))
-        if EXPONENT_RANGE[0] <= slope <= EXPONENT_RANGE[1]:
-            exponent = slope
-    step = (target / f[near[0]]) ** (1.0 / exponent)
-    return float(s[near[0]] * np.clip(step, 1.0 / MAX_SCALE_STEP, MAX_SCALE_STEP))
-
-
 # A path may not take a factor below this fraction of its centre (stiffness, strength and
 # bond radius must stay positive).
 MIN_FRACTION_OF_CENTRE = 0.1

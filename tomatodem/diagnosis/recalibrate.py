@@ -9,8 +9,9 @@ the tests' stem at all (sigma_max, tau_max x 0.5 .. 2 gave byte-identical curves
 here: its bonds break by separation). A calibrated case records no campaign factors, so the
 global factor is the one knob every calibrated case has.
 
-The search is a secant on ln(response) against ln(factor), safeguarded as false position once
-the target is bracketed, each step one solver run through the run store. It stops when the
+The search (``tomatodem.stiffness``, shared with the campaign's re-centring) is a secant on
+ln(response) against ln(factor), safeguarded as false position once the target is bracketed,
+each step one solver run through the run store. It stops when the
 response is within ``REL_TOL`` of the target, after ``MAX_RUNS`` runs, or when the response does
 not rise with the stiffness (a DEM response can be dominated by its chaotic scatter: on the 3 mm
 test specimen the largest peak moves by +-0.5 N between runs a stiffness step of 10 % apart,
@@ -28,7 +29,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
+from ..stiffness import next_scale as _next_scale
+from ..stiffness import scaled as stiffness_scaled
 
 # The responses a calibration can have targeted (tomatodem.features names).
 RESPONSES = ("max_force_N", "first_peak_force_N")
@@ -37,48 +39,11 @@ REL_TOL = 0.01        # |response / target - 1| at which the search stops
 # The factor stays within these: a 4x stiffer bond needs a 2x smaller time step (and run), and a
 # factor beyond them is a different material, not a recalibration.
 SCALE_BOUNDS = (0.25, 4.0)
-# First step before any slope is measured: force proportional to stiffness (a linear spring).
-FIRST_SLOPE = 1.0
-
-
-def stiffness_scaled(case, scale: float):
-    """The case with every bond type's kn and ks multiplied by ``scale``."""
-    return case.with_values({f"bonds.{pair}.{key}": scale * getattr(case.bonds[pair], key)
-                             for pair in case.bond_type_names for key in ("kn_N_m3", "ks_N_m3")})
 
 
 def next_scale(history: list[tuple[float, float]], target: float) -> tuple[float | None, str]:
-    """The next factor to run, or (None, why the search stops).
-
-    ``history`` holds (factor, response) pairs. In logs, g = ln(response / target): with points on
-    both sides of the target the step is false position between the closest of each side (it stays
-    inside the bracket whatever the scatter); otherwise the secant through the two closest points
-    (the first step, with one point, assumes ``FIRST_SLOPE``)."""
-    x = np.log([s for s, _ in history])
-    g = np.log([v for _, v in history]) - math.log(target)
-    best = int(np.argmin(np.abs(g)))
-    if abs(g[best]) <= math.log1p(REL_TOL):
-        return None, f"within {REL_TOL:.0%} of the target"
-    above, below = np.flatnonzero(g > 0), np.flatnonzero(g < 0)
-    if above.size and below.size:
-        i, j = above[np.argmin(g[above])], below[np.argmax(g[below])]
-    elif x.size == 1:
-        i, j = 0, None
-    else:
-        i, j = np.argsort(np.abs(g))[:2]
-    if j is None:
-        slope = FIRST_SLOPE
-    else:
-        slope = (g[i] - g[j]) / (x[i] - x[j])
-        if not slope > 0:
-            return None, (f"the response does not rise with the bond stiffness (runs at factors "
-                          f"{math.exp(x[j]):.4g} and {math.exp(x[i]):.4g}): the DEM's scatter exceeds the trend")
-    lo, hi = np.log(SCALE_BOUNDS)
-    step = float(np.clip(x[i] - g[i] / slope, lo, hi))
-    if np.any(np.isclose(x, step, rtol=0, atol=1e-6)):
-        return None, (f"the target lies beyond the allowed factors {SCALE_BOUNDS[0]:g}-{SCALE_BOUNDS[1]:g}"
-                      if step in (lo, hi) else "the next factor was already run")
-    return math.exp(step), ""
+    """The recalibration's next factor, or (None, why it stops) (``tomatodem.stiffness.next_scale``)."""
+    return _next_scale(history, target, REL_TOL, SCALE_BOUNDS)
 
 
 @dataclass

@@ -58,6 +58,28 @@ def _across_packings(across: dict | None, target: float) -> list[str]:
     ]
 
 
+def _peak_shape(val: dict) -> list[str]:
+    """What the single calibrated number leaves out: where the curve's peaks are."""
+    opt = val["features"].get("optimised") or {}
+    meas = val["measured"]
+    if not opt or not math.isfinite(opt.get("first_peak_force_N", float("nan"))):
+        return []
+    one = opt["first_peak_time_s"] == opt["max_force_time_s"]
+    shape = ("its largest force is its first peak" if one else
+             f"its first peak is {opt['first_peak_force_N']:.3g} N at {opt['first_peak_time_s']:.3g} s")
+    return [
+        "### What the calibrated number leaves out",
+        "",
+        f"The campaign fits one number, the largest force. The optimised model meets it, but {shape} "
+        f"({opt['max_force_N']:.3g} N at {opt['max_force_time_s']:.3g} s), while the measured curve rises to "
+        f"{meas['first_force_N']:g} N at {meas['first_time_s']:g} s and to its maximum {meas['second_force_N']:g} N "
+        f"at {meas['second_time_s']:g} s. The paper's models show the same kind of miss in their first peak "
+        "(17.6 N against 20.8 N). This residual is what `tomatodem diagnose` is for: "
+        "`tomatodem diagnose --case optimised.toml --measured reference/measured/fig9_physical_peaks.csv`.",
+        "",
+    ]
+
+
 def write_report(folder: Path, summary: dict) -> Path:
     folder = Path(folder)
     cfg = summary["config"]
@@ -111,11 +133,13 @@ def write_report(folder: Path, summary: dict) -> Path:
         "",
         "## 4. Optimum",
         "",
-        "| factor | ours | paper |",
-        "|---|---|---|",
+        "| factor | ours | ours / the case as given (Table 1) | paper |",
+        "|---|---|---|---|",
     ]
+    as_given = surface.get("as_given", {})
     for n, v in surface["optimum"].items():
-        out.append(f"| {n} | {v:.4g} | {_fmt(paper_opt.get(n, float('nan')))} |")
+        ratio = v / as_given[n] if as_given.get(n) else float("nan")
+        out.append(f"| {n} | {v:.4g} | {_fmt(ratio)} | {_fmt(paper_opt.get(n, float('nan')))} |")
     out += [
         "",
         f"Predicted by the fitted surface: {surface['predicted_N']:.4g} N. {surface['solution']['message']}.",
@@ -134,6 +158,7 @@ def write_report(folder: Path, summary: dict) -> Path:
         "",
         "![validation curves](validation_curves.png)",
         "",
+        *_peak_shape(val),
     ]
     path = folder / "report.md"
     path.write_text("\n".join(out) + "\n")

@@ -309,6 +309,7 @@ class Campaign:
                 "coefficients": model.coefficients, "statistics": model.statistics(),
                 "lack_of_fit": model.lack_of_fit_note(), "solution": {k: v for k, v in solution.items() if k != "samples"},
                 "optimum_coded": [float(x) for x in point], "optimum": optimum,
+                "as_given": {n: float(self.published.get(factor(n.lower()).field)) for n in factors},
                 "predicted_N": float(model.predict(point)[0])}
 
     def _surface_plots(self, model, factors, bounds) -> None:

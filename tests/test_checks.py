@@ -2,7 +2,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tomatodem.checks import curve_change
+from tomatodem.checks import curve_change, failure_end_m, speedup_verdict
 
 
 def curve(scale=1.0, shift=0.0):
@@ -31,3 +31,27 @@ def test_the_change_can_stop_at_a_travel():
     late.loc[late["displacement_m"] > 6e-3, "force_N"] += 50.0
     assert curve_change(early, late, end_m=5.5e-3)["rms_change_pct"] == pytest.approx(0.0, abs=1e-9)
     assert curve_change(early, late)["rms_change_pct"] > 10
+
+
+def test_failure_end_is_the_largest_force():
+    assert failure_end_m(curve(shift=1e-3)) == pytest.approx(5e-3, abs=8e-3 / 2000)
+
+
+def test_speedup_verdict_judges_loading_by_tolerance_and_the_rest_by_the_roundoff_floor():
+    slow = curve()
+    # Identical up to failure, different after it: a scatter of fragments.
+    fast = curve()
+    after = fast["displacement_m"] > 5e-3
+    fast.loc[after, "force_N"] += 3.0 * np.sin(fast.loc[after, "displacement_m"] * 4e3)
+    twin_as_chaotic = fast.copy()
+    twin_as_chaotic.loc[after, "force_N"] = slow.loc[after, "force_N"] - 3.0 * np.sin(
+        slow.loc[after, "displacement_m"] * 4e3)
+    verdict = speedup_verdict(slow, fast, twin_as_chaotic, 3.0)
+    assert verdict["to_failure"]["rms_change_pct"] == pytest.approx(0.0, abs=1e-9)
+    assert verdict["whole"]["rms_change_pct"] > 3.0
+    assert verdict["roundoff_floor"]["rms_change_pct"] > verdict["whole"]["rms_change_pct"]
+    assert verdict["within_tolerance"]
+    # The same post-failure scatter with a deterministic twin (no floor): outside.
+    assert not speedup_verdict(slow, fast, fast.copy(), 3.0)["within_tolerance"]
+    # A loading curve 5 % off fails however chaotic the rest is.
+    assert not speedup_verdict(slow, curve(1.05), twin_as_chaotic, 3.0)["within_tolerance"]

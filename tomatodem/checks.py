@@ -1,6 +1,6 @@
 """Checks that justify a fidelity preset: quasi-static speed-up and segment length.
 
-Both compare two real runs of the same case. Curves are compared on blade travel, after the
+Both compare real runs of the same case. Curves are compared on blade travel, after the
 same smoothing the feature extraction uses (``features.SMOOTH_M``), because single-sample
 rattle is not what a speed-up or a shorter segment is suspected of changing.
 """
@@ -36,3 +36,37 @@ def curve_change(reference_table, other_table, smooth_m: float = SMOOTH_M, end_m
         "reference_peak_N": scale,
         "other_peak_N": float(b.max()),
     }
+
+
+# A change of the time step this small is round-off for the physics, yet after the stem fails
+# the fragments' trajectories diverge from it as much as from any real change (measured on the
+# calibrated quick case: 17 % whole-curve RMS, against 0.4 % up to the failure).
+ROUNDOFF_TIMESTEP = 1e-6
+
+
+def failure_end_m(table, smooth_m: float = SMOOTH_M) -> float:
+    """Blade travel at the curve's largest (smoothed) force: the end of the loading up to failure."""
+    x = np.asarray(table["displacement_m"], float)
+    grid = np.linspace(0.0, x.max(), 2000)
+    smooth = smoothed_on(grid, x, table["force_N"], smooth_m)
+    return float(grid[int(np.argmax(smooth))])
+
+
+def speedup_verdict(slow, fast, twin, tolerance_pct: float) -> dict:
+    """Is the speed-up quasi-static? ``slow`` is the run at half the speed-up, ``fast`` the preset's,
+    ``twin`` the preset's with the time step changed at round-off (``ROUNDOFF_TIMESTEP``).
+
+    Up to failure (the slow run's largest force) the curve is the stem's deterministic
+    response and must move by at most ``tolerance_pct`` (RMS and peak). After it, fragments
+    scatter chaotically: there the speed-up may not move the curve more than the round-off twin
+    does (the floor no preset can go below), or ``tolerance_pct`` if that is larger.
+    """
+    end = failure_end_m(slow)
+    loading = curve_change(slow, fast, end_m=end)
+    whole = curve_change(slow, fast)
+    floor = curve_change(fast, twin)
+    allowed = max(tolerance_pct, floor["rms_change_pct"])
+    ok_loading = abs(loading["rms_change_pct"]) <= tolerance_pct and abs(loading["peak_change_pct"]) <= tolerance_pct
+    ok_whole = whole["rms_change_pct"] <= allowed
+    return {"to_failure": {"end_m": end, **loading}, "whole": whole, "roundoff_floor": floor,
+            "whole_allowed_pct": allowed, "within_tolerance": bool(ok_loading and ok_whole)}

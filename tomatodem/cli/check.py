@@ -5,7 +5,7 @@ from pathlib import Path
 import click
 
 from ..case import load_case
-from ..checks import curve_change
+from ..checks import ROUNDOFF_TIMESTEP, curve_change, speedup_verdict
 from ..runner.core import run_all
 from ..shear import PackingCache, default_store, shear_features, shear_request
 from ..solvers import SOLVERS, backend
@@ -48,24 +48,24 @@ def check():
 @check.command()
 @common
 def speedup(case_name, solver, store, jobs, no_progress, as_json):
-    """The case at its quasi-static speed-up and at half of it: how far the curve moves."""
+    """The case at its quasi-static speed-up, at half of it, and at its own speed-up with a
+    round-off change of the time step (the chaos floor): how far the curve moves."""
     case = load_case(case_name)
     half = case.with_values({"fidelity.speedup": max(case.fidelity.speedup / 2, 1.0)})
-    (fast, slow), _ = _histories([(case, None), (half, None)], solver, store or default_store(), jobs, not no_progress)
-    change = curve_change(slow, fast)
-    # Where the blade edge reaches the anvil top the last fibres are pinched against the slot
-    # edges; reported apart because that phase is where packing details, not speed, show.
-    anvil = case.stem.diameter_m + case.test.initial_gap_m
-    before = curve_change(slow, fast, end_m=anvil)
-    ok = abs(change["rms_change_pct"]) <= SPEEDUP_TOLERANCE_PCT and abs(change["peak_change_pct"]) <= SPEEDUP_TOLERANCE_PCT
+    twin = case.with_values({"fidelity.timestep_safety": case.fidelity.timestep_safety * (1 + ROUNDOFF_TIMESTEP)})
+    (fast, slow, fast_twin), _ = _histories([(case, None), (half, None), (twin, None)], solver,
+                                            store or default_store(), jobs, not no_progress)
+    verdict = speedup_verdict(slow, fast, fast_twin, SPEEDUP_TOLERANCE_PCT)
     result = {"case": case.meta.name, "speedup": case.fidelity.speedup, "half_speedup": half.fidelity.speedup,
-              **change, "before_anvil": {"end_m": anvil, **before},
-              "tolerance_pct": SPEEDUP_TOLERANCE_PCT, "within_tolerance": ok}
+              **verdict, "tolerance_pct": SPEEDUP_TOLERANCE_PCT}
+    load, whole, floor = verdict["to_failure"], verdict["whole"], verdict["roundoff_floor"]
     emit(result, as_json, text=(
-        f"speed-up {case.fidelity.speedup:g} against {half.fidelity.speedup:g}: curve RMS change "
-        f"{change['rms_change_pct']:.2f} %, peak change {change['peak_change_pct']:+.2f} % "
-        f"({'within' if ok else 'OUTSIDE'} {SPEEDUP_TOLERANCE_PCT:g} %); until the blade reaches the anvil "
-        f"({1e3 * anvil:.2f} mm): RMS {before['rms_change_pct']:.2f} %, peak {before['peak_change_pct']:+.2f} %"))
+        f"speed-up {case.fidelity.speedup:g} against {half.fidelity.speedup:g}, up to failure "
+        f"({1e3 * load['end_m']:.2f} mm): curve RMS change {load['rms_change_pct']:.2f} %, peak "
+        f"{load['peak_change_pct']:+.2f} % (tolerance {SPEEDUP_TOLERANCE_PCT:g} %); whole curve: RMS "
+        f"{whole['rms_change_pct']:.2f} %, against {floor['rms_change_pct']:.2f} % between two runs at the same "
+        f"speed-up whose time steps differ by {ROUNDOFF_TIMESTEP:g}: "
+        f"{'within' if verdict['within_tolerance'] else 'OUTSIDE'}"))
 
 
 @check.command()

@@ -199,7 +199,7 @@ bool parse_positive_int(const std::string &s, long &out) {
 
 FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
     : Fix(lmp, narg, arg), placed_(false), criterion_(STRESS), damping_(0.0), separation_(0.0),
-      breaklog_(NULL), nbonds_(0) {
+      breaklog_(NULL), nbonds_(0), periodic_(false) {
   for (int t = 0; t < MAX_TYPES; t++) nbroken_type_[t] = 0;
 
   if (comm->nprocs > 1)
@@ -361,7 +361,7 @@ int FixBondTomatodem::local_index(int tag) {
 inline Vec3 FixBondTomatodem::separation(int i, int j) {
   double **x = atom->x;
   double d[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
-  if (domain->xperiodic || domain->yperiodic || domain->zperiodic) domain->minimum_image(d);
+  if (periodic_) domain->minimum_image(d);
   return load(d);
 }
 
@@ -378,6 +378,7 @@ double FixBondTomatodem::bond_axis(int i, int j, Vec3 &n) {
 // masses do not change during a run, so what depends on them alone is worked out here once.
 void FixBondTomatodem::place_bonds() {
   if (placed_) return;
+  periodic_ = domain->xperiodic || domain->yperiodic || domain->zperiodic;
   double *radius = atom->radius, *rmass = atom->rmass;
   if (damping_ > 0.0) damping_coeffs_.resize(bonds_.size());
   for (size_t k = 0; k < bonds_.size(); k++) {
@@ -414,6 +415,8 @@ void FixBondTomatodem::post_force(int) { apply(true); }
 // fixed order, and a bond that breaks is dropped from the list in the same pass (the rest
 // keep their order).
 void FixBondTomatodem::apply(bool advance) {
+  // Read once a pass rather than once a bond (the box cannot change its periodicity mid-run).
+  periodic_ = domain->xperiodic || domain->yperiodic || domain->zperiodic;
   const size_t count = bonds_.size();
   size_t kept = 0;
   for (size_t k = 0; k < count; k += LANES)

@@ -98,6 +98,7 @@ class FixBondTomatodem : public Fix {
   FILE *breaklog_;
   int nbonds_;  // as read from the file
   int nbroken_type_[MAX_TYPES];
+  bool periodic_;  // any periodic dimension: separation() takes the nearest image
 };
 
 }  // namespace LAMMPS_NS

@@ -70,41 +70,58 @@ typedef FixBondTomatodem::Vec3 Vec3;
 // and one bond at a time by 1.5x). SSE2 is part of x86-64 itself, so this needs no ISA flag
 // and runs on every x86-64 machine; each lane rounds exactly as the scalar operation does
 // (no FMA, no reassociation), so a bond's result does not depend on its lane.
-typedef double Wide __attribute__((vector_size(32)));  // four lanes, two SSE2 registers
+//
+// The pass over the bonds (step_bonds) is built twice, for SSE2 and for AVX, and the loader
+// picks one per machine (GCC's target_clones: an ifunc resolved once at start-up). AVX does
+// the same four-lane operations in one 256-bit register instead of two and with three-operand
+// instructions, which saves the register copies SSE2's two-operand forms need: a third fewer
+// instructions per bond. Both give the same bits: every lane operation is the same IEEE
+// double operation in the same order (AVX brings no FMA, and -ffp-contract=off in the Makefile
+// forbids contraction anyway), so the binary stays portable and its results machine-independent.
+// The helpers below are always_inline so that each clone gets its own copy compiled for its
+// instruction set. -DTOMATODEM_SSE2_ONLY builds the SSE2 pass alone (make sse2), which the
+// tests use to check that both give byte-identical output.
+#define KERNEL inline __attribute__((always_inline))
+#ifdef TOMATODEM_SSE2_ONLY
+#define BOND_PASS_CLONES
+#else
+#define BOND_PASS_CLONES __attribute__((target_clones("avx", "default")))
+#endif
+typedef double Wide __attribute__((vector_size(32)));  // four lanes: two SSE2 registers or one AVX
 typedef double Half __attribute__((vector_size(16)));  // __m128d
 const int LANES = sizeof(Wide) / sizeof(double);
 
-inline double lane(const Wide &v, int l) { return v[l]; }
-inline void set_lane(Wide &v, int l, double s) { v[l] = s; }
+KERNEL double lane(const Wide &v, int l) { return v[l]; }
+KERNEL void set_lane(Wide &v, int l, double s) { v[l] = s; }
 
-inline Wide root(const Wide &v) {
+KERNEL Wide root(const Wide &v) {
   const Half lo = _mm_sqrt_pd(Half{v[0], v[1]}), hi = _mm_sqrt_pd(Half{v[2], v[3]});
   return Wide{lo[0], lo[1], hi[0], hi[1]};
 }
 
 template <class T>
-inline V3<T> operator+(const V3<T> &a, const V3<T> &b) { return V3<T>{a.x + b.x, a.y + b.y, a.z + b.z}; }
+KERNEL V3<T> operator+(const V3<T> &a, const V3<T> &b) { return V3<T>{a.x + b.x, a.y + b.y, a.z + b.z}; }
 template <class T>
-inline V3<T> operator-(const V3<T> &a, const V3<T> &b) { return V3<T>{a.x - b.x, a.y - b.y, a.z - b.z}; }
+KERNEL V3<T> operator-(const V3<T> &a, const V3<T> &b) { return V3<T>{a.x - b.x, a.y - b.y, a.z - b.z}; }
 template <class T>
-inline V3<T> operator*(const T &s, const V3<T> &a) { return V3<T>{s * a.x, s * a.y, s * a.z}; }
+KERNEL V3<T> operator*(const T &s, const V3<T> &a) { return V3<T>{s * a.x, s * a.y, s * a.z}; }
 template <class T>
-inline T dot(const V3<T> &a, const V3<T> &b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+KERNEL T dot(const V3<T> &a, const V3<T> &b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 template <class T>
-inline V3<T> cross(const V3<T> &a, const V3<T> &b) {
+KERNEL V3<T> cross(const V3<T> &a, const V3<T> &b) {
   return V3<T>{a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
-inline Vec3 load(const double *p) { return Vec3{p[0], p[1], p[2]}; }
+KERNEL Vec3 load(const double *p) { return Vec3{p[0], p[1], p[2]}; }
 typedef V3<Wide> WideVec;
 
-inline Vec3 lane(const WideVec &v, int l) { return Vec3{lane(v.x, l), lane(v.y, l), lane(v.z, l)}; }
-inline void set_lane(WideVec &v, int l, const Vec3 &s) {
+KERNEL Vec3 lane(const WideVec &v, int l) { return Vec3{lane(v.x, l), lane(v.y, l), lane(v.z, l)}; }
+KERNEL void set_lane(WideVec &v, int l, const Vec3 &s) {
   set_lane(v.x, l, s.x);
   set_lane(v.y, l, s.y);
   set_lane(v.z, l, s.z);
 }
-inline void add_to(double *p, const Vec3 &a) { p[0] += a.x; p[1] += a.y; p[2] += a.z; }
-inline void subtract_from(double *p, const Vec3 &a) { p[0] -= a.x; p[1] -= a.y; p[2] -= a.z; }
+KERNEL void add_to(double *p, const Vec3 &a) { p[0] += a.x; p[1] += a.y; p[2] += a.z; }
+KERNEL void subtract_from(double *p, const Vec3 &a) { p[0] -= a.x; p[1] -= a.y; p[2] -= a.z; }
 
 // Turns v (perpendicular to the bond) with the bond over one step. First the rotation
 // that carries unit vector n0 onto unit vector n1 about n0 x n1: for v perpendicular to n0
@@ -116,7 +133,7 @@ inline void subtract_from(double *p, const Vec3 &a) { p[0] -= a.x; p[1] -= a.y; 
 // coefficients cay_c, cay_s of the angle phi (see bond_law), which is exactly orthogonal and
 // needs no libm: sin/cos differ in the last bit between libm's CPU-dependent variants. Its
 // angle 2 atan(phi/2) differs from phi by phi^3/12, 1e-10 relative at phi = 1e-3 rad per step.
-inline WideVec turned_with_bond(const WideVec &v, const WideVec &n0_plus_n1, const WideVec &n1,
+KERNEL WideVec turned_with_bond(const WideVec &v, const WideVec &n0_plus_n1, const WideVec &n1,
                                 const Wide &inv_1pc, const Wide &cay_c, const Wide &cay_s) {
   const WideVec r = v - (dot(v, n1) * inv_1pc) * n0_plus_n1;
   return cay_c * r + cay_s * cross(n1, r);
@@ -134,7 +151,7 @@ struct BondLanes {
 };
 
 // The bond law of DESIGN.md section 3 on every lane (conventions: top of this file).
-inline void bond_law(BondLanes &s, double dt, bool advance, bool damped) {
+KERNEL void bond_law(BondLanes &s, double dt, bool advance, bool damped) {
   const Wide len = root(dot(s.d, s.d));
   const WideVec n = (1.0 / len) * s.d;
   const Wide la = len * s.frac_a, lb = len - la;  // |c - x_a|, |c - x_b|
@@ -358,7 +375,7 @@ int FixBondTomatodem::local_index(int tag) {
 }
 
 // x_j - x_i, nearest image.
-inline Vec3 FixBondTomatodem::separation(int i, int j) {
+KERNEL Vec3 FixBondTomatodem::separation(int i, int j) {
   double **x = atom->x;
   double d[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
   if (periodic_) domain->minimum_image(d);
@@ -429,6 +446,7 @@ void FixBondTomatodem::apply(bool advance) {
 // at a time in order: breakage, forces and torques, and the bond moved to bonds_[kept++]
 // (kept < first + l only after a bond broke in this pass).
 // Lanes past `used` repeat the first bond and are dropped.
+BOND_PASS_CLONES
 void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, size_t &kept) {
   double **x = atom->x, **v = atom->v, **omega = atom->omega;
   double **f = atom->f, **torque = atom->torque;

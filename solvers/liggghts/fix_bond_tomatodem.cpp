@@ -51,6 +51,7 @@
 #include "domain.h"
 #include "error.h"
 #include "force.h"
+#include "neighbor.h"
 #include "update.h"
 
 using namespace LAMMPS_NS;
@@ -216,7 +217,7 @@ bool parse_positive_int(const std::string &s, long &out) {
 
 FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
     : Fix(lmp, narg, arg), placed_(false), criterion_(STRESS), damping_(0.0), separation_(0.0),
-      breaklog_(NULL), nbonds_(0), periodic_(false) {
+      breaklog_(NULL), nbonds_(0), periodic_(false), verified_at_build_(-1) {
   for (int t = 0; t < MAX_TYPES; t++) nbroken_type_[t] = 0;
 
   if (comm->nprocs > 1)
@@ -423,6 +424,7 @@ void FixBondTomatodem::place_bonds() {
 
 void FixBondTomatodem::setup(int) {
   place_bonds();
+  verified_at_build_ = -1;  // atoms may have been sorted, exchanged or deleted between runs
   apply(false);
 }
 
@@ -434,10 +436,15 @@ void FixBondTomatodem::post_force(int) { apply(true); }
 void FixBondTomatodem::apply(bool advance) {
   // Read once a pass rather than once a bond (the box cannot change its periodicity mid-run).
   periodic_ = domain->xperiodic || domain->yperiodic || domain->zperiodic;
+  // Atoms change places (sort, exchange, deletion) only on steps that rebuild the neighbour
+  // lists, and always before the rebuild; so the cached local indices need checking only
+  // once after each rebuild.
+  const bool verify = neighbor->ncalls != verified_at_build_;
+  verified_at_build_ = neighbor->ncalls;
   const size_t count = bonds_.size();
   size_t kept = 0;
   for (size_t k = 0; k < count; k += LANES)
-    step_bonds(k, static_cast<int>(std::min<size_t>(LANES, count - k)), advance, kept);
+    step_bonds(k, static_cast<int>(std::min<size_t>(LANES, count - k)), advance, verify, kept);
   bonds_.resize(kept);
   if (!damping_coeffs_.empty()) damping_coeffs_.resize(kept);
 }
@@ -447,7 +454,7 @@ void FixBondTomatodem::apply(bool advance) {
 // (kept < first + l only after a bond broke in this pass).
 // Lanes past `used` repeat the first bond and are dropped.
 BOND_PASS_CLONES
-void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, size_t &kept) {
+void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, bool verify, size_t &kept) {
   double **x = atom->x, **v = atom->v, **omega = atom->omega;
   double **f = atom->f, **torque = atom->torque;
   const int *tag = atom->tag;
@@ -459,8 +466,13 @@ void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, size_t &
     Bond &b = bonds_[first + (l < used ? l : 0)];
     // Indices change only when atoms are sorted or exchanged; the tag check catches both
     // (tags are unique among the nlocal atoms) at the cost of two loads.
-    if (b.local[0] >= nlocal || tag[b.local[0]] != b.tag[0]) b.local[0] = local_index(b.tag[0]);
-    if (b.local[1] >= nlocal || tag[b.local[1]] != b.tag[1]) b.local[1] = local_index(b.tag[1]);
+    if (verify) {
+      if (b.local[0] >= nlocal || tag[b.local[0]] != b.tag[0]) b.local[0] = local_index(b.tag[0]);
+      if (b.local[1] >= nlocal || tag[b.local[1]] != b.tag[1]) b.local[1] = local_index(b.tag[1]);
+    }
+#ifdef TOMATODEM_CHECK_VERIFY
+    if (tag[b.local[0]] != b.tag[0] || tag[b.local[1]] != b.tag[1]) error->all(FLERR, "UNVERIFIED STALE INDEX");
+#endif
     const int i = b.local[0], j = b.local[1];
     const Params &p = params_[b.param];
     set_lane(s.d, l, separation(i, j));

@@ -84,7 +84,7 @@ class FixBondTomatodem : public Fix {
   double bond_axis(int i, int j, Vec3 &n);
   void place_bonds();
   void apply(bool advance);
-  void step_bonds(size_t first, int used, bool advance, size_t &kept);
+  void step_bonds(size_t first, int used, bool advance, bool verify, size_t &kept);
   void log_break(const Bond &b, const Vec3 &at, double sigma, double tau, const char *which);
   int local_index(int tag);
 
@@ -99,6 +99,7 @@ class FixBondTomatodem : public Fix {
   int nbonds_;  // as read from the file
   int nbroken_type_[MAX_TYPES];
   bool periodic_;  // any periodic dimension: separation() takes the nearest image
+  bigint verified_at_build_;     // neighbor->ncalls when the local indices were last checked
 };
 
 }  // namespace LAMMPS_NS

@@ -29,9 +29,11 @@ HEADERS  := $(wildcard $(SRCDIR)/*.h)
 STAMPED  := $(sort $(SOURCES) $(HEADERS)) $(SRCDIR)/Makefile
 SRC_SHA  := $(shell cat $(STAMPED) | sha256sum | cut -c1-64)
 
-.PHONY: all clean sse2
+.PHONY: all clean sse2 timing
 all: $(TARGET)
 sse2: $(TARGET)-sse2
+# The same binary plus a clock read around each bond pass (benchmarks/README.md).
+timing: $(TARGET)-timing
 
 $(TARGET): $(SOURCES) $(HEADERS) $(SRCDIR)/Makefile
 	@mkdir -p $(BUILD)
@@ -44,5 +46,10 @@ $(TARGET)-sse2: $(SOURCES) $(HEADERS) $(SRCDIR)/Makefile
 	cd $(SRCDIR) && $(CXX) $(CXXFLAGS) -DTOMATODEM_SSE2_ONLY -DTOMATODEM_SOURCE_SHA256='"$(SRC_SHA)"' -o $@.tmp $(notdir $(SOURCES)) $(LDLIBS)
 	mv -f $@.tmp $@
 
+$(TARGET)-timing: $(SOURCES) $(HEADERS) $(SRCDIR)/Makefile
+	@mkdir -p $(BUILD)
+	cd $(SRCDIR) && $(CXX) $(CXXFLAGS) -DTOMATODEM_PASS_TIMING -DTOMATODEM_SOURCE_SHA256='"$(SRC_SHA)"' -o $@.tmp $(notdir $(SOURCES)) $(LDLIBS)
+	mv -f $@.tmp $@
+
 clean:
-	rm -f $(TARGET) $(TARGET)-sse2
+	rm -f $(TARGET) $(TARGET)-sse2 $(TARGET)-timing

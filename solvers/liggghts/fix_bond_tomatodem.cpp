@@ -57,6 +57,40 @@
 using namespace LAMMPS_NS;
 using namespace FixConst;
 
+#ifdef TOMATODEM_PASS_TIMING
+// `make timing` only (build/liggghts-tomatodem-timing; benchmarks/README.md): the wall time
+// of each advancing bond pass and of each whole step (one pass start to the next). At exit,
+// the minimum, 10th percentile and median of both are appended to the file named by
+// $TOMATODEM_TIMING_FILE. On a shared machine load can only lengthen a pass, so the minimum
+// over many steps is the steadiest figure there is.
+#include <time.h>
+namespace {
+struct PassTiming {
+  std::vector<double> pass_ns_per_bond, step_us;
+  double last_start_ns = 0.0;
+  static double now_ns() {
+    timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return 1e9 * t.tv_sec + t.tv_nsec;
+  }
+  static double quantile(std::vector<double> v, double q) {
+    std::sort(v.begin(), v.end());
+    return v[static_cast<size_t>(q * (v.size() - 1))];
+  }
+  ~PassTiming() {
+    const char *path = std::getenv("TOMATODEM_TIMING_FILE");
+    if (!path || pass_ns_per_bond.empty() || step_us.empty()) return;
+    FILE *out = std::fopen(path, "a");
+    if (!out) return;
+    std::fprintf(out, "passes %zu pass_ns_per_bond_step min %.2f p10 %.2f median %.2f step_us min %.1f p10 %.1f median %.1f\n",
+                 pass_ns_per_bond.size(), quantile(pass_ns_per_bond, 0.0), quantile(pass_ns_per_bond, 0.1),
+                 quantile(pass_ns_per_bond, 0.5), quantile(step_us, 0.0), quantile(step_us, 0.1), quantile(step_us, 0.5));
+    std::fclose(out);
+  }
+} pass_timing;
+}  // namespace
+#endif
+
 namespace {
 
 const char *const BOND_FILE_MAGIC = "# tomatodem bonds v1";
@@ -434,6 +468,10 @@ void FixBondTomatodem::post_force(int) { apply(true); }
 // fixed order, and a bond that breaks is dropped from the list in the same pass (the rest
 // keep their order).
 void FixBondTomatodem::apply(bool advance) {
+#ifdef TOMATODEM_PASS_TIMING
+  const double start_ns = PassTiming::now_ns();
+  const size_t timed_bonds = bonds_.size();
+#endif
   // Read once a pass rather than once a bond (the box cannot change its periodicity mid-run).
   periodic_ = domain->xperiodic || domain->yperiodic || domain->zperiodic;
   // Atoms change places (sort, exchange, deletion) only on steps that rebuild the neighbour
@@ -447,6 +485,13 @@ void FixBondTomatodem::apply(bool advance) {
     step_bonds(k, static_cast<int>(std::min<size_t>(LANES, count - k)), advance, verify, kept);
   bonds_.resize(kept);
   if (!damping_coeffs_.empty()) damping_coeffs_.resize(kept);
+#ifdef TOMATODEM_PASS_TIMING
+  if (advance && timed_bonds > 0) {
+    pass_timing.pass_ns_per_bond.push_back((PassTiming::now_ns() - start_ns) / timed_bonds);
+    if (pass_timing.last_start_ns > 0.0) pass_timing.step_us.push_back(1e-3 * (start_ns - pass_timing.last_start_ns));
+    pass_timing.last_start_ns = start_ns;
+  }
+#endif
 }
 
 // Bonds first .. first + used - 1 (used <= LANES): gathered into lanes, the law, then one

@@ -161,6 +161,32 @@ def test_sse2_and_avx_bond_passes_give_byte_identical_output(executable, tmp_pat
     assert out["sse2"][2].count(b"\n") == 2  # header and the one break
 
 
+def test_bond_state_survives_atom_sorting_within_a_run(executable, tmp_path):
+    """The fix re-checks its cached local indices only after a neighbour-list build, which is
+    when LIGGGHTS sorts atoms. Here the lattice is sheared, z velocity growing with x up to
+    10 m/s, so atoms move across sort bins relative to each other, and sorting every 7th step
+    (neighbour lists rebuilt every step) permutes them mid-run. That must give the same
+    lattice as never sorting: the spheres are a diameter apart, so only bonds act, and their
+    forces are summed in the bond list's order whatever the atoms' order. (Checked: with the
+    indices checked only at setup, the two differ.)"""
+    dumps = {}
+    for sort_every in (0, 7):
+        d = tmp_path / f"sort-{sort_every}"
+        d.mkdir()
+        write_lattice_deck(d, 4, 200, bonded=True, gap_fraction=1.0, sort_every=sort_every, dump_every=50)
+        deck = d / profile.DECK
+        text = deck.read_text()
+        assert "neigh_modify    delay 0 every 1 check yes" in text
+        text = text.replace("neigh_modify    delay 0 every 1 check yes", "neigh_modify    delay 0 every 1 check no")
+        ramp = next(ln for ln in text.splitlines() if ln.startswith("velocity        all ramp vz"))
+        lo, hi = ramp.split()[7:9]
+        shear = f"velocity        all ramp vz 0 10.0 x {lo} {hi} sum yes units box"
+        deck.write_text(text.replace(ramp, ramp + "\n" + shear))
+        profile.PROFILE.run(d, timeout_s=60)
+        dumps[sort_every] = (d / "particles.dump").read_text()
+    assert dumps[7] == dumps[0]
+
+
 GOOD = "# tomatodem bonds v1\n1\n1 2 3 2e8 1.3e8 4e7 3.2e7 3.25e-4\n"
 
 

@@ -136,6 +136,57 @@ def test_bond_state_survives_atom_sorting(executable, tmp_path):
     assert np.abs(last[:, 7:10]).max() > 0
 
 
+def test_sse2_and_avx_bond_passes_give_byte_identical_output(executable, tmp_path):
+    """The bond pass is built for SSE2 and for AVX and picked at start-up; both must give the
+    same bytes, or results would depend on the machine. `make sse2` builds the SSE2 pass
+    alone. Checked on a spinning bonded lattice (atoms re-sorted mid-run) and on a bond that
+    breaks; the full shear deck was checked by hand (3,492 breaks, history and break log)."""
+    proc = subprocess.run(["make", "-s", "-C", str(profile.SOURCE_DIR), "sse2"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    sse2 = profile.LiggghtsProfile(executable=profile.EXECUTABLE.with_name(profile.EXECUTABLE.name + "-sse2"))
+    out = {}
+    for name, prof in (("default", profile.PROFILE), ("sse2", sse2)):
+        lat = tmp_path / name / "lattice"
+        lat.mkdir(parents=True)
+        write_lattice_deck(lat, 4, 300, bonded=True, gap_fraction=0.05, sort_every=0, dump_every=50,
+                           second_run_steps=200, sort_before_second_run=True)
+        prof.run(lat, timeout_s=60)
+        brk = tmp_path / name / "break"
+        brk.mkdir()
+        write_deck(tb.to_break("shear", "stress"), brk)
+        prof.run(brk, timeout_s=120)
+        out[name] = [(lat / "particles.dump").read_bytes(), (brk / "particles.dump").read_bytes(),
+                     (brk / "breaks.csv").read_bytes()]
+    assert out["default"] == out["sse2"]
+    assert out["sse2"][2].count(b"\n") == 2  # header and the one break
+
+
+def test_bond_state_survives_atom_sorting_within_a_run(executable, tmp_path):
+    """The fix re-checks its cached local indices only after a neighbour-list build, which is
+    when LIGGGHTS sorts atoms. Here the lattice is sheared, z velocity growing with x up to
+    10 m/s, so atoms move across sort bins relative to each other, and sorting every 7th step
+    (neighbour lists rebuilt every step) permutes them mid-run. That must give the same
+    lattice as never sorting: the spheres are a diameter apart, so only bonds act, and their
+    forces are summed in the bond list's order whatever the atoms' order. (Checked: with the
+    indices checked only at setup, the two differ.)"""
+    dumps = {}
+    for sort_every in (0, 7):
+        d = tmp_path / f"sort-{sort_every}"
+        d.mkdir()
+        write_lattice_deck(d, 4, 200, bonded=True, gap_fraction=1.0, sort_every=sort_every, dump_every=50)
+        deck = d / profile.DECK
+        text = deck.read_text()
+        assert "neigh_modify    delay 0 every 1 check yes" in text
+        text = text.replace("neigh_modify    delay 0 every 1 check yes", "neigh_modify    delay 0 every 1 check no")
+        ramp = next(ln for ln in text.splitlines() if ln.startswith("velocity        all ramp vz"))
+        lo, hi = ramp.split()[7:9]
+        shear = f"velocity        all ramp vz 0 10.0 x {lo} {hi} sum yes units box"
+        deck.write_text(text.replace(ramp, ramp + "\n" + shear))
+        profile.PROFILE.run(d, timeout_s=60)
+        dumps[sort_every] = (d / "particles.dump").read_text()
+    assert dumps[7] == dumps[0]
+
+
 GOOD = "# tomatodem bonds v1\n1\n1 2 3 2e8 1.3e8 4e7 3.2e7 3.25e-4\n"
 
 

@@ -51,10 +51,45 @@
 #include "domain.h"
 #include "error.h"
 #include "force.h"
+#include "neighbor.h"
 #include "update.h"
 
 using namespace LAMMPS_NS;
 using namespace FixConst;
+
+#ifdef TOMATODEM_PASS_TIMING
+// `make timing` only (build/liggghts-tomatodem-timing; benchmarks/README.md): the wall time
+// of each advancing bond pass and of each whole step (one pass start to the next). At exit,
+// the minimum, 10th percentile and median of both are appended to the file named by
+// $TOMATODEM_TIMING_FILE. On a shared machine load can only lengthen a pass, so the minimum
+// over many steps is the steadiest figure there is.
+#include <time.h>
+namespace {
+struct PassTiming {
+  std::vector<double> pass_ns_per_bond, step_us;
+  double last_start_ns = 0.0;
+  static double now_ns() {
+    timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return 1e9 * t.tv_sec + t.tv_nsec;
+  }
+  static double quantile(std::vector<double> v, double q) {
+    std::sort(v.begin(), v.end());
+    return v[static_cast<size_t>(q * (v.size() - 1))];
+  }
+  ~PassTiming() {
+    const char *path = std::getenv("TOMATODEM_TIMING_FILE");
+    if (!path || pass_ns_per_bond.empty() || step_us.empty()) return;
+    FILE *out = std::fopen(path, "a");
+    if (!out) return;
+    std::fprintf(out, "passes %zu pass_ns_per_bond_step min %.2f p10 %.2f median %.2f step_us min %.1f p10 %.1f median %.1f\n",
+                 pass_ns_per_bond.size(), quantile(pass_ns_per_bond, 0.0), quantile(pass_ns_per_bond, 0.1),
+                 quantile(pass_ns_per_bond, 0.5), quantile(step_us, 0.0), quantile(step_us, 0.1), quantile(step_us, 0.5));
+    std::fclose(out);
+  }
+} pass_timing;
+}  // namespace
+#endif
 
 namespace {
 
@@ -70,41 +105,58 @@ typedef FixBondTomatodem::Vec3 Vec3;
 // and one bond at a time by 1.5x). SSE2 is part of x86-64 itself, so this needs no ISA flag
 // and runs on every x86-64 machine; each lane rounds exactly as the scalar operation does
 // (no FMA, no reassociation), so a bond's result does not depend on its lane.
-typedef double Wide __attribute__((vector_size(32)));  // four lanes, two SSE2 registers
+//
+// The pass over the bonds (step_bonds) is built twice, for SSE2 and for AVX, and the loader
+// picks one per machine (GCC's target_clones: an ifunc resolved once at start-up). AVX does
+// the same four-lane operations in one 256-bit register instead of two and with three-operand
+// instructions, which saves the register copies SSE2's two-operand forms need: a third fewer
+// instructions per bond. Both give the same bits: every lane operation is the same IEEE
+// double operation in the same order (AVX brings no FMA, and -ffp-contract=off in the Makefile
+// forbids contraction anyway), so the binary stays portable and its results machine-independent.
+// The helpers below are always_inline so that each clone gets its own copy compiled for its
+// instruction set. -DTOMATODEM_SSE2_ONLY builds the SSE2 pass alone (make sse2), which the
+// tests use to check that both give byte-identical output.
+#define KERNEL inline __attribute__((always_inline))
+#ifdef TOMATODEM_SSE2_ONLY
+#define BOND_PASS_CLONES
+#else
+#define BOND_PASS_CLONES __attribute__((target_clones("avx", "default")))
+#endif
+typedef double Wide __attribute__((vector_size(32)));  // four lanes: two SSE2 registers or one AVX
 typedef double Half __attribute__((vector_size(16)));  // __m128d
 const int LANES = sizeof(Wide) / sizeof(double);
 
-inline double lane(const Wide &v, int l) { return v[l]; }
-inline void set_lane(Wide &v, int l, double s) { v[l] = s; }
+KERNEL double lane(const Wide &v, int l) { return v[l]; }
+KERNEL void set_lane(Wide &v, int l, double s) { v[l] = s; }
 
-inline Wide root(const Wide &v) {
+KERNEL Wide root(const Wide &v) {
   const Half lo = _mm_sqrt_pd(Half{v[0], v[1]}), hi = _mm_sqrt_pd(Half{v[2], v[3]});
   return Wide{lo[0], lo[1], hi[0], hi[1]};
 }
 
 template <class T>
-inline V3<T> operator+(const V3<T> &a, const V3<T> &b) { return V3<T>{a.x + b.x, a.y + b.y, a.z + b.z}; }
+KERNEL V3<T> operator+(const V3<T> &a, const V3<T> &b) { return V3<T>{a.x + b.x, a.y + b.y, a.z + b.z}; }
 template <class T>
-inline V3<T> operator-(const V3<T> &a, const V3<T> &b) { return V3<T>{a.x - b.x, a.y - b.y, a.z - b.z}; }
+KERNEL V3<T> operator-(const V3<T> &a, const V3<T> &b) { return V3<T>{a.x - b.x, a.y - b.y, a.z - b.z}; }
 template <class T>
-inline V3<T> operator*(const T &s, const V3<T> &a) { return V3<T>{s * a.x, s * a.y, s * a.z}; }
+KERNEL V3<T> operator*(const T &s, const V3<T> &a) { return V3<T>{s * a.x, s * a.y, s * a.z}; }
 template <class T>
-inline T dot(const V3<T> &a, const V3<T> &b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+KERNEL T dot(const V3<T> &a, const V3<T> &b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 template <class T>
-inline V3<T> cross(const V3<T> &a, const V3<T> &b) {
+KERNEL V3<T> cross(const V3<T> &a, const V3<T> &b) {
   return V3<T>{a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
-inline Vec3 load(const double *p) { return Vec3{p[0], p[1], p[2]}; }
+KERNEL Vec3 load(const double *p) { return Vec3{p[0], p[1], p[2]}; }
 typedef V3<Wide> WideVec;
 
-inline Vec3 lane(const WideVec &v, int l) { return Vec3{lane(v.x, l), lane(v.y, l), lane(v.z, l)}; }
-inline void set_lane(WideVec &v, int l, const Vec3 &s) {
+KERNEL Vec3 lane(const WideVec &v, int l) { return Vec3{lane(v.x, l), lane(v.y, l), lane(v.z, l)}; }
+KERNEL void set_lane(WideVec &v, int l, const Vec3 &s) {
   set_lane(v.x, l, s.x);
   set_lane(v.y, l, s.y);
   set_lane(v.z, l, s.z);
 }
-inline void add_to(double *p, const Vec3 &a) { p[0] += a.x; p[1] += a.y; p[2] += a.z; }
-inline void subtract_from(double *p, const Vec3 &a) { p[0] -= a.x; p[1] -= a.y; p[2] -= a.z; }
+KERNEL void add_to(double *p, const Vec3 &a) { p[0] += a.x; p[1] += a.y; p[2] += a.z; }
+KERNEL void subtract_from(double *p, const Vec3 &a) { p[0] -= a.x; p[1] -= a.y; p[2] -= a.z; }
 
 // Turns v (perpendicular to the bond) with the bond over one step. First the rotation
 // that carries unit vector n0 onto unit vector n1 about n0 x n1: for v perpendicular to n0
@@ -116,7 +168,7 @@ inline void subtract_from(double *p, const Vec3 &a) { p[0] -= a.x; p[1] -= a.y; 
 // coefficients cay_c, cay_s of the angle phi (see bond_law), which is exactly orthogonal and
 // needs no libm: sin/cos differ in the last bit between libm's CPU-dependent variants. Its
 // angle 2 atan(phi/2) differs from phi by phi^3/12, 1e-10 relative at phi = 1e-3 rad per step.
-inline WideVec turned_with_bond(const WideVec &v, const WideVec &n0_plus_n1, const WideVec &n1,
+KERNEL WideVec turned_with_bond(const WideVec &v, const WideVec &n0_plus_n1, const WideVec &n1,
                                 const Wide &inv_1pc, const Wide &cay_c, const Wide &cay_s) {
   const WideVec r = v - (dot(v, n1) * inv_1pc) * n0_plus_n1;
   return cay_c * r + cay_s * cross(n1, r);
@@ -134,7 +186,7 @@ struct BondLanes {
 };
 
 // The bond law of DESIGN.md section 3 on every lane (conventions: top of this file).
-inline void bond_law(BondLanes &s, double dt, bool advance, bool damped) {
+KERNEL void bond_law(BondLanes &s, double dt, bool advance, bool damped) {
   const Wide len = root(dot(s.d, s.d));
   const WideVec n = (1.0 / len) * s.d;
   const Wide la = len * s.frac_a, lb = len - la;  // |c - x_a|, |c - x_b|
@@ -199,7 +251,7 @@ bool parse_positive_int(const std::string &s, long &out) {
 
 FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
     : Fix(lmp, narg, arg), placed_(false), criterion_(STRESS), damping_(0.0), separation_(0.0),
-      breaklog_(NULL), nbonds_(0) {
+      breaklog_(NULL), nbonds_(0), periodic_(false), verified_at_build_(-1) {
   for (int t = 0; t < MAX_TYPES; t++) nbroken_type_[t] = 0;
 
   if (comm->nprocs > 1)
@@ -358,10 +410,10 @@ int FixBondTomatodem::local_index(int tag) {
 }
 
 // x_j - x_i, nearest image.
-inline Vec3 FixBondTomatodem::separation(int i, int j) {
+KERNEL Vec3 FixBondTomatodem::separation(int i, int j) {
   double **x = atom->x;
   double d[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
-  if (domain->xperiodic || domain->yperiodic || domain->zperiodic) domain->minimum_image(d);
+  if (periodic_) domain->minimum_image(d);
   return load(d);
 }
 
@@ -378,6 +430,7 @@ double FixBondTomatodem::bond_axis(int i, int j, Vec3 &n) {
 // masses do not change during a run, so what depends on them alone is worked out here once.
 void FixBondTomatodem::place_bonds() {
   if (placed_) return;
+  periodic_ = domain->xperiodic || domain->yperiodic || domain->zperiodic;
   double *radius = atom->radius, *rmass = atom->rmass;
   if (damping_ > 0.0) damping_coeffs_.resize(bonds_.size());
   for (size_t k = 0; k < bonds_.size(); k++) {
@@ -405,6 +458,7 @@ void FixBondTomatodem::place_bonds() {
 
 void FixBondTomatodem::setup(int) {
   place_bonds();
+  verified_at_build_ = -1;  // atoms may have been sorted, exchanged or deleted between runs
   apply(false);
 }
 
@@ -414,19 +468,38 @@ void FixBondTomatodem::post_force(int) { apply(true); }
 // fixed order, and a bond that breaks is dropped from the list in the same pass (the rest
 // keep their order).
 void FixBondTomatodem::apply(bool advance) {
+#ifdef TOMATODEM_PASS_TIMING
+  const double start_ns = PassTiming::now_ns();
+  const size_t timed_bonds = bonds_.size();
+#endif
+  // Read once a pass rather than once a bond (the box cannot change its periodicity mid-run).
+  periodic_ = domain->xperiodic || domain->yperiodic || domain->zperiodic;
+  // Atoms change places (sort, exchange, deletion) only on steps that rebuild the neighbour
+  // lists, and always before the rebuild; so the cached local indices need checking only
+  // once after each rebuild.
+  const bool verify = neighbor->ncalls != verified_at_build_;
+  verified_at_build_ = neighbor->ncalls;
   const size_t count = bonds_.size();
   size_t kept = 0;
   for (size_t k = 0; k < count; k += LANES)
-    step_bonds(k, static_cast<int>(std::min<size_t>(LANES, count - k)), advance, kept);
+    step_bonds(k, static_cast<int>(std::min<size_t>(LANES, count - k)), advance, verify, kept);
   bonds_.resize(kept);
   if (!damping_coeffs_.empty()) damping_coeffs_.resize(kept);
+#ifdef TOMATODEM_PASS_TIMING
+  if (advance && timed_bonds > 0) {
+    pass_timing.pass_ns_per_bond.push_back((PassTiming::now_ns() - start_ns) / timed_bonds);
+    if (pass_timing.last_start_ns > 0.0) pass_timing.step_us.push_back(1e-3 * (start_ns - pass_timing.last_start_ns));
+    pass_timing.last_start_ns = start_ns;
+  }
+#endif
 }
 
 // Bonds first .. first + used - 1 (used <= LANES): gathered into lanes, the law, then one
 // at a time in order: breakage, forces and torques, and the bond moved to bonds_[kept++]
 // (kept < first + l only after a bond broke in this pass).
 // Lanes past `used` repeat the first bond and are dropped.
-void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, size_t &kept) {
+BOND_PASS_CLONES
+void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, bool verify, size_t &kept) {
   double **x = atom->x, **v = atom->v, **omega = atom->omega;
   double **f = atom->f, **torque = atom->torque;
   const int *tag = atom->tag;
@@ -438,8 +511,13 @@ void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, size_t &
     Bond &b = bonds_[first + (l < used ? l : 0)];
     // Indices change only when atoms are sorted or exchanged; the tag check catches both
     // (tags are unique among the nlocal atoms) at the cost of two loads.
-    if (b.local[0] >= nlocal || tag[b.local[0]] != b.tag[0]) b.local[0] = local_index(b.tag[0]);
-    if (b.local[1] >= nlocal || tag[b.local[1]] != b.tag[1]) b.local[1] = local_index(b.tag[1]);
+    if (verify) {
+      if (b.local[0] >= nlocal || tag[b.local[0]] != b.tag[0]) b.local[0] = local_index(b.tag[0]);
+      if (b.local[1] >= nlocal || tag[b.local[1]] != b.tag[1]) b.local[1] = local_index(b.tag[1]);
+    }
+#ifdef TOMATODEM_CHECK_VERIFY
+    if (tag[b.local[0]] != b.tag[0] || tag[b.local[1]] != b.tag[1]) error->all(FLERR, "UNVERIFIED STALE INDEX");
+#endif
     const int i = b.local[0], j = b.local[1];
     const Params &p = params_[b.param];
     set_lane(s.d, l, separation(i, j));

@@ -5,7 +5,8 @@ thread; each prints its own O.run wall time (setup excluded). "Stock" is YADE's 
 bonded-particle setup: CohFrictMat everywhere, bonds found by YADE's own detection with
 setCohesionNow, the CohesionMoment law for every contact, no Python during the run.
 The tomatodem script adds the exact bond list, Hertz-Mindlin for unbonded contacts and
-the Python bond pass every CHECK_EVERY steps (stress criterion, Hertz for touching bonds).
+the Python bond pass every fidelity.yade_check_interval steps (stress criterion, contact of
+touching bonds, parting).
 
     .venv/bin/python benchmarks/bench_yade.py [--length 3e-3] [--steps 6000] [--check-every 10 50] [--repeat 3]
 """
@@ -103,7 +104,7 @@ def main() -> None:
         folders = {}
         for k in args.check_every:
             folder = base / f"tomatodem-{k}"
-            TEMPLATE.write(case, specimen, folder, check_every=k)
+            TEMPLATE.write(case.with_values({"fidelity.yade_check_interval": k}), specimen, folder)
             folders[f"tomatodem K={k}"] = folder
         meta = json.loads((folder / "run.json").read_text())
         stock = base / "stock"

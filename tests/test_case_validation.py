@@ -64,6 +64,8 @@ BAD = [
     ("edge-radius-too-fine", "blade.edge_radius_m", 2e-5, "blade.edge_radius_m", "0 (sharp) or at least 5e-05 m"),
     ("unknown-effect", "effects.magic", {"size": 1.0}, "effects.magic", "unknown effect"),
     ("speedup-below-one", "fidelity.speedup", 0.5, "fidelity.speedup", "[1, 100000]"),
+    ("yade-check-interval-zero", "fidelity.yade_check_interval", 0, "fidelity.yade_check_interval", "[1, 1000] steps"),
+    ("yade-check-interval-fraction", "fidelity.yade_check_interval", 2.5, "fidelity.yade_check_interval", "an integer"),
 ]
 
 

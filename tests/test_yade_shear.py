@@ -83,7 +83,7 @@ def cut(tmp_path_factory):
     folder = tmp_path_factory.mktemp("yade-shear")
     # The blade runs 8 times faster than the quick preset's, so the bond check runs 5 times
     # more often than by default: the blade moves about as far between checks.
-    TEMPLATE.write(case, specimen, folder, check_every=10)
+    TEMPLATE.write(case.with_values({"fidelity.yade_check_interval": 10}), specimen, folder)
     code, polls, listening = run_polling(PROFILE.argv(folder), folder, {**os.environ, **PROFILE.env(1)})
     assert code == 0, (folder / "yade.log").read_text() if (folder / "yade.log").exists() else code
     return {"case": case, "specimen": specimen, "folder": folder, "polls": polls, "listening": listening}

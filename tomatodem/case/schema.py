@@ -179,6 +179,9 @@ SCHEMA: dict[str, dict] = {
         "speedup": Num(1.0, 1e5, "", "quasi-static acceleration of the blade (x real speed)"),
         "timestep_safety": Num(0.0, 1.0, "", "time step as a fraction of the stable limit", lo_open=True),
         "output_interval_s": Num(0.0, 10.0, "s", "history sampling interval in physical test time", lo_open=True),
+        "yade_check_interval": Num(1, 1000, "steps", "steps between YADE's Python bond checks (stress criterion, "
+                                   "contact of touching bonded particles, parting); LIGGGHTS checks every step",
+                                   integer=True),
     },
 }
 

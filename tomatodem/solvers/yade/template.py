@@ -25,14 +25,6 @@ from .profile import SCRIPT
 
 HISTORY_FILE = "history.csv"
 BREAKS_FILE = "breaks.csv"
-# Steps between the Python bond checks (stress criterion, bonded-contact spring, parting);
-# YADE applies the force limits itself every step. A bond broken by a moment lets go up to
-# CHECK_EVERY - 1 steps late. Measured on the two-particle bending test (2,000 steps to
-# failure; bound 0.20 % + (K - 1) / 2000): the break moment is 0.20 % high at K = 1 (the
-# geometry's share), 0.55 % at K = 10 and 30, 2.55 % at K = 50. Each check costs ~2 us of
-# Python per intact bond, so K sets the script's cost over stock YADE
-# (benchmarks/bench_yade.py): 50 keeps it near 25 %.
-CHECK_EVERY = 50
 
 # Overlap, as a fraction of the smaller radius, at which the linear contact spring of a
 # touching bonded pair matches Hertz (see bonded_contact_stiffness).
@@ -68,8 +60,7 @@ def rolling_stiffness(specimen, density: float, limit_dt_s: float) -> float:
 class YadeTemplate:
     solver = "yade"
 
-    def write(self, case, specimen, directory: Path, bonded: bool = True, check_every: int = CHECK_EVERY) -> list[str]:
-        """``check_every``: the target interval of the Python bond check, steps (see CHECK_EVERY)."""
+    def write(self, case, specimen, directory: Path, bonded: bool = True) -> list[str]:
         if case.bonds.damping_ratio:
             raise CaseError("bonds.damping_ratio", "YADE's CohFrict law has no viscous bond damping; use 0 with --solver yade")
         directory = Path(directory)
@@ -98,7 +89,8 @@ class YadeTemplate:
         script = render(
             "yade/shear.py.j2",
             stress_criterion=int(case.bonds.criterion == "stress"),
-            check_every=check_every,
+            # The Python bond check's interval (docs/case.md: the default's cost and error).
+            check_every=case.fidelity.yade_check_interval,
             dt=step["dt_s"], n_steps=rig.n_steps, output_every=rig.output_every,
             blade_velocity=rig.blade_velocity_m_s,
             stem={"young": e_stem, "poisson": mat.poisson_ratio, "density": mat.density_kg_m3,

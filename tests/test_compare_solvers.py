@@ -1,8 +1,16 @@
 """`tomatodem compare --mode matched` on a small stem: both real solvers, one specimen.
 
-One command run (module fixture: LIGGGHTS ~7 s and YADE ~20 s side by side) serves every test.
-The comparison target is the *cut peak* (docs/compare.md): the largest force while the blade cuts,
-before its edge pinches the last particles against the anvil, which is stochastic.
+One command run (module fixture) serves every test. The comparison target is the *cut peak*
+(docs/compare.md): the largest force while the blade cuts, before its edge pinches the last particles
+against the anvil, which is stochastic.
+
+The stem is the paper's, made brittle so that the cut peak is one clear peak: matched mode breaks
+bonds by their force limits only, and at Table 1's values those need 0.1-0.5 m of stretch. With
+strengths x 1e-2 alone the bonds (11-66 N/m each) are 20-100 times softer than the Hertz contact of two
+touching particles, the specimen compacts like a granular bed and the force rises or wanders without
+a peak (measured at strengths x 3e-4 to x 1e-2); with the stiffnesses x 100 as well the bond network
+carries the load and breaks at a stretch of ~20 um: one peak near 1 mm of travel, then a drop. The
+stroke ends at 3 mm, past the drop, to save steps.
 """
 
 import json
@@ -18,7 +26,12 @@ from tomatodem.case import dump_toml, load_case
 pytestmark = pytest.mark.solver
 
 TOMATODEM = Path(sys.executable).with_name("tomatodem")
-SMALL = load_case("paper-enhanced").with_values({"fidelity.segment_length_m": 3e-3, "fidelity.speedup": 1000.0})
+PAPER = load_case("paper-enhanced")
+BRITTLE = {f"bonds.{t}.{name}": PAPER.get(f"bonds.{t}.{name}") * scale
+           for t in PAPER.bond_type_names
+           for name, scale in (("kn_N_m3", 1e2), ("ks_N_m3", 1e2), ("sigma_max_Pa", 1e-2), ("tau_max_Pa", 1e-2))}
+SMALL = PAPER.with_values({"fidelity.segment_length_m": 3e-3, "fidelity.speedup": 1000.0, "test.stroke_m": 3e-3,
+                           **BRITTLE})
 TOLERANCE_PCT = 5.0
 
 
@@ -36,7 +49,7 @@ def matched(tmp_path_factory):
     folder = tmp_path_factory.mktemp("compare")
     out = folder / "report"
     proc = subprocess.run([str(TOMATODEM), "compare", "--case", str(case_file(folder, SMALL)), "--mode", "matched",
-                           "--store", str(folder / "store"), "--out", str(out), "--json", "--no-progress"],
+                           "--store", str(folder / "store"), "--out", str(out), "--jobs", "1", "--json", "--no-progress"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout), out
@@ -58,13 +71,14 @@ def test_matched_peak_force_and_displacement_agree_within_5_percent(matched):
     assert abs(relative(result, "cut_peak_displacement_m")) <= TOLERANCE_PCT
 
 
-def test_both_solvers_integrate_the_same_bonds_and_break_them_by_separation(matched):
+def test_both_solvers_integrate_the_same_bonds_and_break_them_by_force_limits_only(matched):
     result, _ = matched
     breaks = result["breaks"]
     for solver in cmp.SOLVERS:
-        # The event log and the bonds_intact history agree, and only the separation rule breaks bonds.
+        # The event log and the bonds_intact history agree, and only the force limits break bonds
+        # (matched mode turns separation breakage off).
         assert breaks[solver]["logged"] == breaks[solver]["from_bonds_intact"] > 0
-        assert set(breaks[solver]["by_criterion"]) == {"separation"}
+        assert set(breaks[solver]["by_criterion"]) <= {"sigma", "tau", "sigma+tau"}
     # Measured: 2,333 against 2,130 broken of ~4,600 (seed 1).
     a, b = (breaks[s]["logged"] for s in cmp.SOLVERS)
     assert abs(b - a) <= 0.15 * a

@@ -38,9 +38,16 @@ ROLLING_OFF = 1e-9
 MATCHED = (
     ("bonds.criterion", "force",
      "YADE's CohFrict law breaks a bond on tension or shear force only, never on a moment; the "
-     "stress criterion exists in YADE only as a Python check every CHECK_EVERY steps"),
-    ("bonds.break_on_separation", True,
-     "EDEM's contact rule (what breaks bonds at the paper's values); both solvers implement it"),
+     "stress criterion's moment terms exist in YADE only as a Python pass every fidelity.yade_check_interval steps"),
+    ("bonds.break_on_separation", False,
+     "YADE tests parting in that Python pass, not in its law, and only for bonds the previous pass found near "
+     "parting; off, every bond breaks by its force limits, which both solvers test every step"),
+    ("fidelity.yade_check_interval", 1,
+     "the Python pass also adds the contact of touching bonded particles (LIGGGHTS: the pair style, every step) "
+     "and breaks on the bond's own tension where YADE's limit sees bond + contact; every step, as LIGGGHTS. "
+     "Between passes the engaged contact spring pulls once the pair separates, and YADE's tension limit counts it: "
+     "measured on the 3 mm stem at Table 1's strengths x 1e-3, YADE broke 4,611 bonds at 50 (the stem shattered) "
+     "and 2,001 at 1, LIGGGHTS 1,891"),
     ("bonds.damping_ratio", 0.0, "YADE's CohFrict law has no viscous bond damping (the YADE template refuses it)"),
     ("contact.stem_stem.rolling_friction", ROLLING_OFF,
      "LIGGGHTS: constant directional torque (cdt) with the pair's reduced radius; YADE: an "
@@ -60,13 +67,15 @@ MODEL_DIFFERENCES = (
     {"aspect": "bond breakage criterion",
      "liggghts": "stress (EDEM: force + moment terms) or force, checked every step in the fix",
      "yade": "tension/shear force limits every step in CohFrict; the moment terms of the stress "
-             "criterion only in a Python check every CHECK_EVERY = 50 steps (a bond let go up to 49 steps late)",
+             "criterion only in a Python pass every fidelity.yade_check_interval steps (default 50: a bond let go "
+             "up to 49 steps late)",
      "matched": True},
     {"aspect": "separation breakage (contact spheres part)",
      "liggghts": "centre distance tested every step",
-     "yade": "tested by a Python pass every CHECK_EVERY = 50 steps, only for bonds the last check found "
-             "within 10 % of parting (PARTING_MARGIN): a bond keeps pulling up to 49 steps past parting",
-     "matched": False},
+     "yade": "tested by the Python pass every fidelity.yade_check_interval steps, only for bonds the last pass "
+             "found within 10 % of parting (PARTING_MARGIN): at the default 50 a bond keeps pulling up to 49 steps "
+             "past parting (matched mode turns separation breakage off in both)",
+     "matched": True},
     {"aspect": "bond damping",
      "liggghts": "optional viscous damping per bond mode (bonds.damping_ratio)",
      "yade": "none (refused)", "matched": True},
@@ -81,8 +90,9 @@ MODEL_DIFFERENCES = (
                  "the tangential spring 8 G* sqrt(R* delta) with Coulomb friction; at 1e-6 m overlap of two xylem "
                  "particles these are ~15-20 times the bond's own k A springs",
      "yade": "one interaction per pair: the bond's normal spring gets a constant linear stiffness (Hertz "
-             "secant at 2 % overlap) added, switched on/off by the check every CHECK_EVERY steps; no tangential "
-             "contact spring and no friction while bonded (only the bond's k_s A)",
+             "secant at 2 % overlap) added, switched on/off by the pass every fidelity.yade_check_interval steps "
+             "(every step in matched mode); no tangential contact spring and no friction while bonded (only the "
+             "bond's k_s A)",
      "matched": False},
     {"aspect": "bonded pairs made overlapping",
      "liggghts": "Hertz pushes them apart from step 0: the specimen relaxes and bonds part before the blade "

@@ -61,13 +61,20 @@ def relative(result, feature):
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "measured on this 3 mm stem (seeds 1, 2): YADE's cut peak is 23 % and 32 % above LIGGGHTS's, 22 % and 26 % "
-    "later; with YADE's separation check every step instead of every 50 (not settable from a case) it is 20 % "
-    "below, 11 % later; LIGGGHTS's own cut peak spans 0.50-0.59 N and 2.6-5.9 mm over three packing seeds "
-    "(docs/compare.md)"))
+    "measured on this stem (seeds 1, 2, 3): peak displacement agrees (+0.9, +3.9, -3.0 %), peak force does not: "
+    "YADE's is 14.5, 13.3 and 9.9 % lower. The contact of overlapping bonded particles differs (LIGGGHTS adds "
+    "Hertz-Mindlin, normal and tangential; YADE a linear normal spring only); without YADE's spring it is 27 % "
+    "lower (docs/compare.md)"))
 def test_matched_peak_force_and_displacement_agree_within_5_percent(matched):
     result, _ = matched
     assert abs(relative(result, "cut_peak_force_N")) <= TOLERANCE_PCT
+    assert abs(relative(result, "cut_peak_displacement_m")) <= TOLERANCE_PCT
+
+
+def test_matched_peak_displacement_agrees_within_5_percent(matched):
+    # The half of the target that is met (measured +0.9, +3.9, -3.0 % on seeds 1-3): the brittle stem's
+    # peak is where its bond network fails, the same in both solvers.
+    result, _ = matched
     assert abs(relative(result, "cut_peak_displacement_m")) <= TOLERANCE_PCT
 
 
@@ -79,7 +86,7 @@ def test_both_solvers_integrate_the_same_bonds_and_break_them_by_force_limits_on
         # (matched mode turns separation breakage off).
         assert breaks[solver]["logged"] == breaks[solver]["from_bonds_intact"] > 0
         assert set(breaks[solver]["by_criterion"]) <= {"sigma", "tau", "sigma+tau"}
-    # Measured: 2,333 against 2,130 broken of ~4,600 (seed 1).
+    # Measured: 1,464 against 1,557 broken of 4,613 (seed 1); 2,039/2,077 and 1,784/1,726 (seeds 2, 3).
     a, b = (breaks[s]["logged"] for s in cmp.SOLVERS)
     assert abs(b - a) <= 0.15 * a
 

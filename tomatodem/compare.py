@@ -92,7 +92,8 @@ MODEL_DIFFERENCES = (
      "yade": "one interaction per pair: the bond's normal spring gets a constant linear stiffness (Hertz "
              "secant at 2 % overlap) added, switched on/off by the pass every fidelity.yade_check_interval steps "
              "(every step in matched mode); no tangential contact spring and no friction while bonded (only the "
-             "bond's k_s A)",
+             "bond's k_s A). Measured in matched mode on a brittle 3 mm stem: YADE's cut peak 10-15 % below "
+             "LIGGGHTS's, 27 % below without the linear spring (docs/compare.md)",
      "matched": False},
     {"aspect": "bonded pairs made overlapping",
      "liggghts": "Hertz pushes them apart from step 0: the specimen relaxes and bonds part before the blade "

@@ -37,21 +37,21 @@ def test_failure_end_is_the_largest_force():
     assert failure_end_m(curve(shift=1e-3)) == pytest.approx(5e-3, abs=8e-3 / 2000)
 
 
-def test_speedup_verdict_judges_loading_by_tolerance_and_the_rest_by_the_roundoff_floor():
+def test_speedup_verdict_judges_the_loading_and_reports_the_rest_beside_the_roundoff_floor():
     slow = curve()
-    # Identical up to failure, different after it: a scatter of fragments.
+    # Identical up to failure (the peak at 4 mm), a scatter of fragments after it.
     fast = curve()
-    after = fast["displacement_m"] > 5e-3
+    after = fast["displacement_m"] > 4.5e-3
     fast.loc[after, "force_N"] += 3.0 * np.sin(fast.loc[after, "displacement_m"] * 4e3)
-    twin_as_chaotic = fast.copy()
-    twin_as_chaotic.loc[after, "force_N"] = slow.loc[after, "force_N"] - 3.0 * np.sin(
-        slow.loc[after, "displacement_m"] * 4e3)
-    verdict = speedup_verdict(slow, fast, twin_as_chaotic, 3.0)
+    twin = fast.copy()
+    twin.loc[after, "force_N"] -= 6.0 * np.sin(twin.loc[after, "displacement_m"] * 4e3)
+    verdict = speedup_verdict(slow, fast, twin, 3.0)
+    assert verdict["to_failure"]["end_m"] == pytest.approx(4e-3, abs=8e-3 / 2000)
     assert verdict["to_failure"]["rms_change_pct"] == pytest.approx(0.0, abs=1e-9)
     assert verdict["whole"]["rms_change_pct"] > 3.0
     assert verdict["roundoff_floor"]["rms_change_pct"] > verdict["whole"]["rms_change_pct"]
     assert verdict["within_tolerance"]
-    # The same post-failure scatter with a deterministic twin (no floor): outside.
-    assert not speedup_verdict(slow, fast, fast.copy(), 3.0)["within_tolerance"]
-    # A loading curve 5 % off fails however chaotic the rest is.
-    assert not speedup_verdict(slow, curve(1.05), twin_as_chaotic, 3.0)["within_tolerance"]
+    # A loading curve 5 % off fails, whatever happens after failure.
+    assert not speedup_verdict(slow, curve(1.05), twin, 3.0)["within_tolerance"]
+    # So does one that reaches the same peak later (a rate effect on the loading).
+    assert not speedup_verdict(slow, curve(shift=0.3e-3), twin, 3.0)["within_tolerance"]

@@ -56,3 +56,11 @@ def test_the_search_stops_within_tolerance_and_at_its_bounds():
     assert scale == pytest.approx(BOUNDS[1])
     scale, why = stiffness.next_scale([(1.0, 1e-5), (BOUNDS[1], 2e-5)], 28.9, 0.01, BOUNDS)
     assert scale is None and "beyond the allowed factors" in why
+
+
+def test_with_nothing_trusted_the_search_steps_on_from_the_furthest_factor():
+    # Measured at 12 mm: the contacts' force fell from 6.6 N at x1 to 3.4 N at x4.35. Stepping
+    # from the closest point (x1) would propose x4.35 again and stall.
+    history = [(1.0, 6.641), (4.35, 3.435)]
+    scale, why = stiffness.next_scale(history, 28.9, 0.1, BOUNDS, trusted_fraction=0.25)
+    assert why == "" and scale == pytest.approx(4.35 * 28.9 / 3.435)

@@ -30,7 +30,8 @@ def weak_case():
     """The paper's case with bonds weak enough to fail within the stroke (the paper's own
     bonds stretch 0.2 m before they break) and a fast blade, so the cut takes ~3,000 steps;
     the stroke ends 1.5 mm into the anvil's slot."""
-    values = {"fidelity.speedup": 2000.0, "fidelity.output_interval_s": 4e-2, "test.stroke_m": 9.2e-3}
+    values = {"fidelity.speedup": 2000.0, "fidelity.output_interval_s": 4e-2, "test.stroke_m": 9.2e-3,
+              "fidelity.segment_length_m": 4e-3}   # pinned: the quick preset's segment may grow
     for name in BOND_TYPES:
         values[f"bonds.{name}.sigma_max_Pa"] = 2e4
         values[f"bonds.{name}.tau_max_Pa"] = 2e4

@@ -56,17 +56,14 @@ def speedup_verdict(slow, fast, twin, tolerance_pct: float) -> dict:
     """Is the speed-up quasi-static? ``slow`` is the run at half the speed-up, ``fast`` the preset's,
     ``twin`` the preset's with the time step changed at round-off (``ROUNDOFF_TIMESTEP``).
 
-    Up to failure (the slow run's largest force) the curve is the stem's deterministic
-    response and must move by at most ``tolerance_pct`` (RMS and peak). After it, fragments
-    scatter chaotically: there the speed-up may not move the curve more than the round-off twin
-    does (the floor no preset can go below), or ``tolerance_pct`` if that is larger.
+    The verdict is on the loading up to failure (the slow run's largest force): that part is the
+    stem's deterministic response, the calibrated peak ends it, and it must move by at most
+    ``tolerance_pct`` (RMS and peak). After failure, fragments scatter chaotically: two runs that
+    differ only at round-off part there by 7-17 % RMS (measured), so no speed-up can be judged on
+    it point by point. The whole curve's change is reported beside that round-off floor.
     """
     end = failure_end_m(slow)
     loading = curve_change(slow, fast, end_m=end)
-    whole = curve_change(slow, fast)
-    floor = curve_change(fast, twin)
-    allowed = max(tolerance_pct, floor["rms_change_pct"])
-    ok_loading = abs(loading["rms_change_pct"]) <= tolerance_pct and abs(loading["peak_change_pct"]) <= tolerance_pct
-    ok_whole = whole["rms_change_pct"] <= allowed
-    return {"to_failure": {"end_m": end, **loading}, "whole": whole, "roundoff_floor": floor,
-            "whole_allowed_pct": allowed, "within_tolerance": bool(ok_loading and ok_whole)}
+    ok = abs(loading["rms_change_pct"]) <= tolerance_pct and abs(loading["peak_change_pct"]) <= tolerance_pct
+    return {"to_failure": {"end_m": end, **loading}, "whole": curve_change(slow, fast),
+            "roundoff_floor": curve_change(fast, twin), "within_tolerance": bool(ok)}

@@ -42,7 +42,8 @@ def next_scale(history: list[tuple[float, float]], target: float, rel_tol: float
     between points whose response is at least ``trusted_fraction`` of the target: below it the
     force may be the contacts', barely feeling the bonds (at Table 1's values), and a secant
     through it would overshoot by orders of magnitude; without two such points the step assumes
-    ``FIRST_SLOPE`` from the point closest to the target. Factors stay within ``bounds``.
+    ``FIRST_SLOPE`` from the trusted point, or with none from the factor furthest towards the
+    target. Factors stay within ``bounds``.
     """
     x = np.log([s for s, _ in history])
     g = np.log([v for _, v in history]) - math.log(target)
@@ -55,8 +56,14 @@ def next_scale(history: list[tuple[float, float]], target: float, rel_tol: float
         i, j = above[np.argmin(g[above])], below[np.argmax(g[below])]
     elif trusted.size >= 2:
         i, j = trusted[np.argsort(np.abs(g[trusted]))[:2]]
+    elif trusted.size == 1:
+        i, j = trusted[0], None
     else:
-        i, j = best, None
+        # Nothing trusted: the force is the contacts', and it need not even rise with the
+        # factor (measured at 12 mm: 6.6 N at x1, 3.4 N at x4.35). Step on from the factor
+        # furthest in the target's direction, so the search cannot fall back to a factor
+        # already run.
+        i, j = (int(np.argmax(x)) if np.all(g < 0) else int(np.argmin(x)) if np.all(g > 0) else best), None
     if j is None:
         slope = FIRST_SLOPE
     else:

@@ -64,7 +64,7 @@ class CampaignConfig:
     centre_points: int = 3        # response-surface centre points, each packed with its own seed
     recentre: bool = True         # step 0: a common stiffness multiplier that puts the centre near the target
     recentre_tolerance: float = 0.1
-    recentre_runs: int = 6        # at most this many runs in the re-centring search
+    recentre_runs: int = 8        # at most this many runs in the re-centring search
     validation_seeds: int = 3     # packings the optimum is validated on; the first is the campaign's own
     overrides: dict = field(default_factory=dict)   # dotted case fields set on every case (tests, studies)
     jobs: int | None = None

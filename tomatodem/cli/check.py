@@ -64,8 +64,8 @@ def speedup(case_name, solver, store, jobs, no_progress, as_json):
         f"({1e3 * load['end_m']:.2f} mm): curve RMS change {load['rms_change_pct']:.2f} %, peak "
         f"{load['peak_change_pct']:+.2f} % (tolerance {SPEEDUP_TOLERANCE_PCT:g} %); whole curve: RMS "
         f"{whole['rms_change_pct']:.2f} %, against {floor['rms_change_pct']:.2f} % between two runs at the same "
-        f"speed-up whose time steps differ by {ROUNDOFF_TIMESTEP:g}: "
-        f"{'within' if verdict['within_tolerance'] else 'OUTSIDE'}"))
+        f"speed-up whose time steps differ by {ROUNDOFF_TIMESTEP:g} (after failure the fragments are chaotic): "
+        f"{'within' if verdict['within_tolerance'] else 'OUTSIDE'} {SPEEDUP_TOLERANCE_PCT:g} % up to failure"))
 
 
 @check.command()

@@ -9,6 +9,7 @@ import pytest
 
 from tomatodem.campaign.run import Campaign, CampaignConfig
 from tomatodem.case import load_case
+from tomatodem.case.factors import factor
 
 pytestmark = pytest.mark.solver
 
@@ -25,7 +26,7 @@ def campaign(tmp_path_factory):
 
 def test_every_step_lands_as_csv(campaign):
     camp, summary = campaign
-    for name in ("recentre.csv", "centre.toml", "optimised.toml", "validation_seeds.csv", "screen.csv", "screen_anova.csv", "ascent.csv", "surface.csv", "surface_anova.csv",
+    for name in ("recentre.csv", "centre.toml", "confirmation.csv", "optimised.toml", "validation_seeds.csv", "screen.csv", "screen_anova.csv", "ascent.csv", "surface.csv", "surface_anova.csv",
                  "validation.csv", "campaign.json", "report.md", "screen_half_normal.png",
                  "validation_curves.png"):
         assert (camp.folder / name).is_file(), name
@@ -83,3 +84,16 @@ def test_recentring_moves_the_centre_towards_the_target_and_the_screen_runs_ther
     seeds = pd.read_csv(camp.folder / "validation_seeds.csv")
     assert seeds["packing_seed"].tolist() == [1, 2] and seeds["F_N"].gt(0).all()
     assert "## 0. Re-centring" in (camp.folder / "report.md").read_text()
+
+
+def test_confirmation_starts_at_the_surface_optimum_and_validation_uses_its_choice(campaign):
+    camp, summary = campaign
+    conf = pd.read_csv(camp.folder / "confirmation.csv")
+    factors = summary["surface"]["factors"]
+    assert conf.loc[0, factors].tolist() == pytest.approx(summary["surface"]["optimum_coded"])
+    assert 1 <= len(conf) <= camp.config.confirmation_steps + 1
+    chosen = conf.iloc[summary["confirmation"]["chosen"]]
+    assert summary["validation"]["optimised_force_N"] == pytest.approx(chosen["F_N"])
+    optimised = load_case(camp.folder / "optimised.toml")
+    for n, v in summary["confirmation"]["optimum"].items():
+        assert optimised.get(factor(n.lower()).field) == pytest.approx(v)

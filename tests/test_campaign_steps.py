@@ -2,9 +2,11 @@
 
 import pytest
 
-from tomatodem.campaign.steps import (MIN_FRACTION_OF_CENTRE, ascent_step, bracket, centre_replicate_index,
-                                      response_surface_design, screen_design, validation_table)
+from tomatodem.campaign.steps import (CONFIRMATION_REACH, MIN_FRACTION_OF_CENTRE, ascent_step, bracket,
+                                      centre_replicate_index, confirmation_step, response_surface_design,
+                                      screen_design, surface_gradient, validation_table)
 from tomatodem.case import load_case
+from tomatodem.errors import CaseError
 
 
 def test_bracket_is_the_closest_point_and_its_neighbours():
@@ -63,3 +65,23 @@ def test_validation_errors_in_percent():
     assert row["second_force_N_error_pct"] == pytest.approx(10.0)
     assert row["second_time_s_error_pct"] == pytest.approx(0.0)
 
+
+
+def test_surface_gradient_of_a_quadratic_is_exact():
+    # f = 3 + 2a - b + 0.5ab + a^2: grad = (2 + 0.5b + 2a, -1 + 0.5a)
+    f = lambda p: 3 + 2 * p[0] - p[1] + 0.5 * p[0] * p[1] + p[0] ** 2
+    assert surface_gradient(f, [0.3, -0.4]) == pytest.approx([2 - 0.2 + 0.6, -1 + 0.15], abs=1e-8)
+
+
+def test_confirmation_step_is_newton_along_the_gradient_and_stays_near_the_region():
+    # A plane F = 20 + 4a + 3b measured 2 N low at the origin: the step meets the target on it.
+    nxt = confirmation_step([0.0, 0.0], [4.0, 3.0], 26.9, 28.9)
+    assert 20 + 4 * nxt[0] + 3 * nxt[1] == pytest.approx(20 + 2.0)
+    assert nxt == pytest.approx([2.0 * 4 / 25, 2.0 * 3 / 25])
+    far = confirmation_step([0.0, 0.0], [0.01, 0.0], 0.0, 28.9)
+    assert far[0] == CONFIRMATION_REACH
+
+
+def test_confirmation_refuses_a_flat_surface():
+    with pytest.raises(CaseError, match="confirmation"):
+        confirmation_step([0.0], [0.0], 1.0, 28.9)

@@ -45,6 +45,20 @@ def _recentre_section(folder: Path, recentre: dict) -> list[str]:
     ]
 
 
+def _confirmation_section(folder: Path, confirmation: dict) -> list[str]:
+    runs = confirmation["runs"]
+    if not runs:
+        return []
+    lines = ["Confirmation on the campaign's own packing (`confirmation.csv`): run 0 is the surface's optimum; "
+             "when it misses the target by more than 3 %, a Newton step along the fitted surface's gradient "
+             "corrects the level on the real model (the surface is fitted to a blend of packings through "
+             "its centre points, so its slope is trusted and its level is not).", "",
+             md_table(pd.read_csv(folder / "confirmation.csv")), ""]
+    if len(runs) > 1:
+        lines += [f"The optimum above is run {confirmation['chosen']}.", ""]
+    return lines
+
+
 def _across_packings(across: dict | None, target: float) -> list[str]:
     """The optimum on other packings: what a user can expect on a stem the campaign did not see."""
     if not across or across["n"] < 2:
@@ -137,13 +151,15 @@ def write_report(folder: Path, summary: dict) -> Path:
         "|---|---|---|---|",
     ]
     as_given = surface.get("as_given", {})
-    for n, v in surface["optimum"].items():
+    confirmation = summary.get("confirmation", {"optimum": surface["optimum"], "runs": []})
+    for n, v in confirmation["optimum"].items():
         ratio = v / as_given[n] if as_given.get(n) else float("nan")
         out.append(f"| {n} | {v:.4g} | {_fmt(ratio)} | {_fmt(paper_opt.get(n, float('nan')))} |")
     out += [
         "",
         f"Predicted by the fitted surface: {surface['predicted_N']:.4g} N. {surface['solution']['message']}.",
         "",
+        *_confirmation_section(folder, confirmation),
         "## 5. Validation against the measured peaks (Fig. 9)",
         "",
         f"Optimised model: {val['optimised_force_N']:.4g} N against {cfg['target_N']:g} N, "

@@ -66,6 +66,8 @@ class CampaignConfig:
     recentre_tolerance: float = 0.1
     recentre_runs: int = 8        # at most this many runs in the re-centring search
     validation_seeds: int = 3     # packings the optimum is validated on; the first is the campaign's own
+    confirmation_steps: int = 2   # Newton steps on the real model when the optimum's run misses the target
+    confirmation_tolerance: float = 0.03
     overrides: dict = field(default_factory=dict)   # dotted case fields set on every case (tests, studies)
     jobs: int | None = None
     backend: str = "local"
@@ -130,7 +132,8 @@ class Campaign:
         surface = 2 * k * (k - 1) + cfg.centre_points if k >= 3 else 3**k + max(cfg.centre_points - 1, 0)
         recentre = cfg.recentre_runs if cfg.recentre else 0   # at most
         models = 4 if cfg.recentre else 3                     # + the case as given (Table 1)
-        return recentre + cfg.screen_runs + cfg.ascent_points + surface + models + cfg.validation_seeds - 1
+        return (recentre + cfg.screen_runs + cfg.ascent_points + surface + cfg.confirmation_steps + models
+                + cfg.validation_seeds - 1)
 
     def estimate_seconds(self) -> dict:
         """Wall time of the whole campaign from a probe: the centre case over 1/PROBE_FRACTION
@@ -168,7 +171,8 @@ class Campaign:
         summary["screen"] = self.screen()
         summary["ascent"] = self.ascent(summary["screen"]["carried"])
         summary["surface"] = self.surface(summary["ascent"])
-        summary["validation"] = self.validate(summary["surface"])
+        summary["confirmation"] = self.confirm(summary["surface"])
+        summary["validation"] = self.validate(summary["confirmation"])
         summary["runs"] = self.runs_done
         summary["ran"] = self.runs_ran
         (self.folder / "campaign.json").write_text(json.dumps(plain(summary), indent=1) + "\n")
@@ -303,6 +307,7 @@ class Campaign:
         natural = bounded_to_natural(np.atleast_2d(point), bounds)[0]
         optimum = {n: float(v) for n, v in zip(factors, natural)}
         self._surface_plots(model, factors, bounds)
+        self.surface_model = model
         self.say(f"[4/5] optimum for {cfg.target_N:g} N: " + ", ".join(f"{n} = {v:.4g}" for n, v in optimum.items())
                  + ("" if solution["reachable"] else " (target not reachable: closest point)"))
         return {"factors": factors, "bounds": dict(zip(factors, bounds)), "equation": model.equation(),
@@ -328,10 +333,44 @@ class Campaign:
                          title=f"{RESPONSE} over {factors[i]}, {factors[j]} (coded; others at 0)",
                          label=f"{RESPONSE} (N)")
 
-    def validate(self, surface: dict) -> dict:
+    def confirm(self, surface: dict) -> dict:
+        """Confirmation runs of the optimum on the campaign's own packing. The surface is fitted
+        to runs on that packing plus centre points on others (pure error), so its level is a
+        blend of packings; when the run at its optimum misses the target by more than
+        ``confirmation_tolerance``, Newton steps along the surface's gradient correct the level
+        on the real model (at most ``confirmation_steps`` runs), as RSM practice does with a
+        failed confirmation run."""
+        cfg = self.config
+        factors, bounds = surface["factors"], [tuple(surface["bounds"][n]) for n in surface["factors"]]
+        codes = [n.lower() for n in factors]
+        point = np.asarray(surface["optimum_coded"], float)
+        rows = []
+        while True:
+            natural = bounded_to_natural(np.atleast_2d(point), bounds)[0]
+            values = {n: float(v) for n, v in zip(factors, natural)}
+            case = self.centre.with_values({factor(c).field: values[n] for c, n in zip(codes, factors)})
+            (feats,) = self.evaluate([case], [{"step": "confirmation", "run": len(rows)}])
+            response = feats["max_force_N"] if feats else float("nan")
+            rows.append({"run": len(rows), **{n: float(x) for n, x in zip(factors, point)},
+                         **{natural_column_name(n): values[n] for n in factors}, RESPONSE: response})
+            error = steps.relative_error(response, cfg.target_N) if np.isfinite(response) else float("inf")
+            self.say(f"  confirmation run {len(rows) - 1}: {response:.4g} N ({100 * error:.2f} % from the target)")
+            if error <= cfg.confirmation_tolerance or len(rows) > cfg.confirmation_steps or not np.isfinite(response):
+                break
+            grad = steps.surface_gradient(lambda p: float(self.surface_model.predict(np.atleast_2d(p))[0]), point)
+            point = steps.confirmation_step(point, grad, response, cfg.target_N)
+        df = pd.DataFrame(rows)
+        self.write_csv(df, "confirmation.csv")
+        best = int(np.nanargmin(np.abs(df[RESPONSE].to_numpy(float) - cfg.target_N)))
+        chosen = df.iloc[best]
+        return {"runs": df.to_dict(orient="records"), "chosen": best,
+                "optimum": {n: float(chosen[natural_column_name(n)]) for n in factors},
+                "optimum_coded": [float(chosen[n]) for n in factors]}
+
+    def validate(self, confirmation: dict) -> dict:
         cfg = self.config
         self.say("[5/5] validation: optimum, centre (pre-optimised) and traditional models")
-        optimised = self.centre.with_values({factor(n.lower()).field: v for n, v in surface["optimum"].items()})
+        optimised = self.centre.with_values({factor(n.lower()).field: v for n, v in confirmation["optimum"].items()})
         (self.folder / "optimised.toml").write_text(optimised.to_toml())
         models = {"optimised": optimised, "pre_optimised": self.centre, "traditional": self.traditional}
         if cfg.recentre:

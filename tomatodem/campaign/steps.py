@@ -114,6 +114,35 @@ def centre_replicate_index(df: pd.DataFrame, factors: list[str]) -> np.ndarray:
     return out
 
 
+def surface_gradient(predict, point, h: float = 1e-4) -> np.ndarray:
+    """Central-difference gradient of a fitted surface at a coded point (exact for a quadratic
+    up to round-off)."""
+    point = np.asarray(point, float)
+    grad = np.empty(point.size)
+    for k in range(point.size):
+        e = np.zeros(point.size)
+        e[k] = h
+        grad[k] = (predict(point + e) - predict(point - e)) / (2 * h)
+    return grad
+
+
+# A confirmation step may not leave the response-surface region by more than this (coded units):
+# beyond it the fitted quadratic is an extrapolation.
+CONFIRMATION_REACH = 1.5
+
+
+def confirmation_step(point, grad, response: float, target: float) -> np.ndarray:
+    """The next coded point after a confirmation run missed the target: a Newton step on the real
+    model, along the fitted surface's gradient (its slope is trusted, its level is not: the
+    level is what the run just measured). Clipped to +-``CONFIRMATION_REACH``."""
+    grad = np.asarray(grad, float)
+    norm = float(grad @ grad)
+    if not norm > 0:
+        raise CaseError("confirmation", "the fitted surface is flat at the optimum: no direction to correct along")
+    step = np.asarray(point, float) + (target - response) * grad / norm
+    return np.clip(step, -CONFIRMATION_REACH, CONFIRMATION_REACH)
+
+
 def relative_error(simulated: float, measured: float) -> float:
     return abs(simulated - measured) / abs(measured)
 

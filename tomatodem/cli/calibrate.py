@@ -45,9 +45,9 @@ def calibrate(case_name, traditional_case, solver, fidelity, jobs, target_from, 
     summary = campaign.run()
     val = summary["validation"]
     emit({"report": summary["report"], "stiffness_scale": summary["recentre"]["scale"],
-          "optimum": summary["surface"]["optimum"],
+          "optimum": summary["confirmation"]["optimum"],
           "optimised_force_N": val["optimised_force_N"], "target_N": config.target_N,
           "optimised_error_pct": val["optimised_error_pct"], "runs": summary["runs"]}, as_json,
-         text=("optimum: " + ", ".join(f"{k} = {v:.4g}" for k, v in summary["surface"]["optimum"].items())
+         text=("optimum: " + ", ".join(f"{k} = {v:.4g}" for k, v in summary["confirmation"]["optimum"].items())
                + f"\nvalidation: {val['optimised_force_N']:.4g} N against {config.target_N:g} N "
                f"({val['optimised_error_pct']:.2f} %)\nreport: {summary['report']}"))

@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from tomatodem.campaign.steps import stiffness_scaled  # noqa: E402
+from tomatodem.stiffness import scaled_values  # noqa: E402
 from tomatodem.case import load_case  # noqa: E402
 from tomatodem.features import SMOOTH_M, features, moving_average  # noqa: E402
 from tomatodem.runner.core import run_all  # noqa: E402
@@ -26,6 +26,9 @@ from tomatodem.shear import PackingCache, shear_features, shear_request  # noqa:
 from tomatodem.solvers import backend  # noqa: E402
 
 SCALES = {1.0: range(1, 7), 30.0: range(1, 5), 100.0: range(1, 5)}   # stiffness multiplier: packing seeds
+# The segment and speed-up the figure in docs/bond-model.md was made with (the quick preset of
+# the time); pinned so the figure repeats whatever the preset becomes.
+PINNED = {"fidelity.segment_length_m": 4e-3, "fidelity.speedup": 250.0}
 
 
 def main() -> None:
@@ -36,10 +39,10 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args()
 
-    base = load_case(args.case)
+    base = load_case(args.case).with_values(PINNED)
     cache = PackingCache(args.store)
     labels = [(scale, seed) for scale, seeds in SCALES.items() for seed in seeds]
-    cases = [base.with_values({**stiffness_scaled(base, scale), "meta.seed": seed}) for scale, seed in labels]
+    cases = [base.with_values({**scaled_values(base, scale), "meta.seed": seed}) for scale, seed in labels]
     results = run_all(args.store, [shear_request(c, "liggghts", cache.specimen(c)) for c in cases],
                       jobs=args.jobs, features=shear_features)
     template, _ = backend("liggghts")

@@ -4,7 +4,7 @@ import importlib
 
 import click
 
-from ..errors import CaseError
+from ..errors import CaseError, SolverError
 from ._output import fail
 
 # (module, click object name): registered lazily so one broken optional backend does not
@@ -57,3 +57,5 @@ def main():
         cli(standalone_mode=True)
     except CaseError as exc:
         fail(str(exc))
+    except SolverError as exc:   # a run failed: not bad input, so exit 1
+        fail(str(exc), code=1)

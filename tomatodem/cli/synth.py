@@ -8,6 +8,7 @@ from ..case import load_case
 from ..diagnosis.core import Simulator
 from ..diagnosis.synth import effects_table, noisy_curve
 from ..effects import measured_curve, with_effects
+from ..errors import SolverError
 from ..shear import default_store
 from ..solvers import SOLVERS
 from ._output import emit, json_option
@@ -29,7 +30,10 @@ def synth(case_name, effect_texts, noise_N, seed, out, solver, store, no_progres
     """Write a measured-like force curve of CASE with effects on (a real solver run)."""
     case = with_effects(load_case(case_name), effects_table(effect_texts))
     sim = Simulator(store or default_store(), solver, jobs=1, progress=not no_progress)
-    ((t, f),) = sim.curves([case])
+    (result,) = sim.curves([case])
+    if isinstance(result, str):
+        raise SolverError(f"the run of {case.meta.name} with these effects failed: {result}")
+    t, f = result
     t, f = measured_curve(t, f, case.effects.to_dict(), case.test.speed_m_s)
     table = noisy_curve(t, f, case.fidelity.output_interval_s, noise_N, seed)
     out.parent.mkdir(parents=True, exist_ok=True)

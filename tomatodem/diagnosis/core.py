@@ -71,16 +71,25 @@ class Simulator:
             return str(exc)
         return None
 
-    def curves(self, cases: list) -> list[tuple[np.ndarray, np.ndarray]]:
-        """The simulated (time_s, force_N) of each case, before any measurement effect."""
+    def curves(self, cases: list) -> list[tuple[np.ndarray, np.ndarray] | str]:
+        """The simulated (time_s, force_N) of each case, before any measurement effect; for a
+        run that failed, the runner's reason instead (a candidate's value can be beyond what
+        the solver survives: damped bonds at the re-centred stiffness lose atoms)."""
         if not cases:
             return []
         requests = self.requests(cases)
-        results = run_all(self.store, requests, jobs=self.jobs, features=shear_features, progress=self.progress)
+        results = run_all(self.store, requests, jobs=self.jobs, features=shear_features, progress=self.progress,
+                          allow_failed=True)
         self.requested.update(r.run_id for r in results)
         self.ran.update(r.run_id for r in results if not r.from_store)
-        tables = [self.template.read(r.folder).table for r in results]
-        return [(t["time_s"].to_numpy(float), t["force_N"].to_numpy(float)) for t in tables]
+        out = []
+        for r in results:
+            if not r.ok:
+                out.append(r.reason or "failed")
+                continue
+            t = self.template.read(r.folder).table
+            out.append((t["time_s"].to_numpy(float), t["force_N"].to_numpy(float)))
+        return out
 
 
 @dataclass
@@ -139,16 +148,20 @@ class _Fitter:
         self.declared = case.effects.to_dict()
         self.speed = case.test.speed_m_s
         self.points: dict = {}    # physical effect -> {value: (curve, prediction)}
+        self.failed: dict = {}    # physical effect -> [(value, why its run failed)]
 
     def record(self, t, f):
         """What the recorder sees of a simulated curve, with the case's declared measurement effects."""
         return measured_curve(t, f, self.declared, self.speed)
 
     def add_runs(self, pairs: list) -> None:
-        """Run (effect, value) pairs (in parallel) into ``points``."""
+        """Run (effect, value) pairs (in parallel) into ``points``; a failed run goes to ``failed``."""
         pairs = [(e, v) for e, v in pairs if v not in self.points.setdefault(e.name, {})]
-        for (e, v), (t, f) in zip(pairs, self.sim.curves([_effect_case(self.case, e, v) for e, v in pairs])):
-            curve = self.record(t, f)
+        for (e, v), result in zip(pairs, self.sim.curves([_effect_case(self.case, e, v) for e, v in pairs])):
+            if isinstance(result, str):
+                self.failed.setdefault(e.name, []).append((v, result))
+                continue
+            curve = self.record(*result)
             self.points[e.name][v] = (curve, self.target.predict(*curve))
 
     def measurement_curve(self, e, value):
@@ -169,8 +182,12 @@ class _Fitter:
         return {e.name: min(self.points[e.name], key=lambda v: self.loss(e, v, part)) for e in effects}
 
     def evaluate(self, case) -> tuple:
-        """(recorded curve, prediction, value of the recalibrated response) of one more run."""
-        curve = self.record(*self.sim.curves([case])[0])
+        """(recorded curve, prediction, value of the recalibrated response) of one more run; a
+        failed run has no response (NaN), which ends the recalibration's search."""
+        (result,) = self.sim.curves([case])
+        if isinstance(result, str):
+            return None, None, float("nan")
+        curve = self.record(*result)
         prediction = self.target.predict(*curve)
         return curve, prediction, self.response(prediction)
 
@@ -208,11 +225,21 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
     # The baseline and every physical grid run at once, so the runner keeps all cores busy;
     # the grid is read back from the store below, once the target exists.
     bare = sim.curves([case] + [_effect_case(case, e, v) for e, v in grid])[0]
+    if isinstance(bare, str):
+        raise CaseError("case", f"the model's own run failed: {bare}")
     recorded = measured_curve(*bare, declared, case.test.speed_m_s)
     target = make_target(measured, case, recorded[0][-1], force_sd_N, time_sd_s, blocks)
     baseline = target.predict(*recorded)
     fitter = _Fitter(sim, case, target, bare, recalibrate_on)
     fitter.add_runs(grid)
+    # A candidate whose grid the solver did not survive is left out, with the reason: part of a
+    # grid cannot place a parabola's vertex honestly.
+    for e in physical:
+        if e.name in fitter.failed:
+            values = ", ".join(f"{v:.3g}" for v, _ in fitter.failed[e.name])
+            skipped[e.name] = (f"{len(fitter.failed[e.name])} of its {grid_points} runs failed "
+                               f"({e.fit} = {values}): {fitter.failed[e.name][0][1]}")
+    physical = [e for e in physical if e.name not in skipped]
 
     found = []
     for e in measurement:

@@ -2,7 +2,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tomatodem.checks import curve_change, failure_end_m, speedup_verdict
+from tomatodem.checks import curve_change, failure_end_m, segment_verdict, speedup_verdict
 
 
 def curve(scale=1.0, shift=0.0):
@@ -55,3 +55,13 @@ def test_speedup_verdict_judges_the_loading_and_reports_the_rest_beside_the_roun
     assert not speedup_verdict(slow, curve(1.05), twin, 3.0)["within_tolerance"]
     # So does one that reaches the same peak later (a rate effect on the loading).
     assert not speedup_verdict(slow, curve(shift=0.3e-3), twin, 3.0)["within_tolerance"]
+
+
+def test_segment_verdict_compares_means_and_reports_their_standard_error():
+    v = segment_verdict([28.0, 35.0, 34.0], [32.0, 33.0, 30.0], 5.0)
+    assert v["peak_change_pct"] == pytest.approx(100 * (97 / 3 - 95 / 3) / (95 / 3))
+    se = np.sqrt(np.var([28.0, 35.0, 34.0], ddof=1) / 3 + np.var([32.0, 33.0, 30.0], ddof=1) / 3)
+    assert v["standard_error_pct"] == pytest.approx(100 * se / (95 / 3))
+    assert v["within_tolerance"]
+    assert not segment_verdict([28.0], [32.0], 5.0)["within_tolerance"]          # one run each: -12.5 %
+    assert np.isnan(segment_verdict([28.0], [32.0], 5.0)["standard_error_pct"])

@@ -67,3 +67,22 @@ def speedup_verdict(slow, fast, twin, tolerance_pct: float) -> dict:
     ok = abs(loading["rms_change_pct"]) <= tolerance_pct and abs(loading["peak_change_pct"]) <= tolerance_pct
     return {"to_failure": {"end_m": end, **loading}, "whole": curve_change(slow, fast),
             "roundoff_floor": curve_change(fast, twin), "within_tolerance": bool(ok)}
+
+
+def segment_verdict(segment_peaks_N, full_peaks_N, tolerance_pct: float) -> dict:
+    """The quick segment's mean peak force against the full stem's, over packing seeds.
+
+    One run of each cannot resolve a few per cent: the peak scatters by about 12 % between
+    packings of the same case (measured), and the two lengths are different packings. The
+    verdict is on the difference of the means; its standard error (from both samples' scatter)
+    says how far that difference can be trusted, and is reported, not judged.
+    """
+    a = np.asarray(segment_peaks_N, float)
+    b = np.asarray(full_peaks_N, float)
+    diff = 100 * (a.mean() - b.mean()) / b.mean()
+    se = float("nan")
+    if a.size > 1 and b.size > 1:
+        se = 100 * float(np.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size)) / b.mean()
+    return {"segment_peaks_N": a.tolist(), "full_peaks_N": b.tolist(), "segment_mean_N": float(a.mean()),
+            "full_mean_N": float(b.mean()), "peak_change_pct": float(diff), "standard_error_pct": se,
+            "within_tolerance": bool(abs(diff) <= tolerance_pct)}

@@ -5,7 +5,8 @@ from pathlib import Path
 import click
 
 from ..case import load_case
-from ..checks import ROUNDOFF_TIMESTEP, curve_change, speedup_verdict
+from ..checks import ROUNDOFF_TIMESTEP, segment_verdict, speedup_verdict
+from ..features import features
 from ..runner.core import run_all
 from ..shear import PackingCache, default_store, shear_features, shear_request
 from ..solvers import SOLVERS, backend
@@ -70,17 +71,21 @@ def speedup(case_name, solver, store, jobs, no_progress, as_json):
 
 @check.command()
 @common
-def segment(case_name, solver, store, jobs, no_progress, as_json):
-    """The quick segment's peak force against the full-length stem's."""
+@click.option("--seeds", type=click.IntRange(1, 100), default=3, show_default=True,
+              help="Packing seeds per length (the case's seed and the next ones); the means are compared.")
+def segment(case_name, solver, store, jobs, no_progress, as_json, seeds):
+    """The quick segment's peak force against the full-length stem's, as means over packing seeds."""
     case = load_case(case_name).with_values({"fidelity.preset": "quick"})
-    (seg, full), _ = _histories([(case, None), (case, case.stem.length_m)], solver, store or default_store(), jobs,
-                                not no_progress)
-    change = curve_change(full, seg)
-    ok = abs(change["peak_change_pct"]) <= SEGMENT_TOLERANCE_PCT
+    cases = [case.with_values({"meta.seed": case.meta.seed + k}) for k in range(seeds)]
+    tables, _ = _histories([(c, None) for c in cases] + [(c, case.stem.length_m) for c in cases], solver,
+                           store or default_store(), jobs, not no_progress)
+    peaks = [features(t)["max_force_N"] for t in tables]
+    verdict = segment_verdict(peaks[:seeds], peaks[seeds:], SEGMENT_TOLERANCE_PCT)
     result = {"case": case.meta.name, "segment_length_m": case.fidelity.segment_length_m,
-              "full_length_m": case.stem.length_m, **change, "tolerance_pct": SEGMENT_TOLERANCE_PCT,
-              "within_tolerance": ok}
+              "full_length_m": case.stem.length_m, "seeds": seeds, **verdict, "tolerance_pct": SEGMENT_TOLERANCE_PCT}
+    se = verdict["standard_error_pct"]
     emit(result, as_json, text=(
-        f"segment {1e3 * case.fidelity.segment_length_m:g} mm against {1e3 * case.stem.length_m:g} mm: "
-        f"peak {change['other_peak_N']:.4g} N against {change['reference_peak_N']:.4g} N "
-        f"({change['peak_change_pct']:+.2f} %, {'within' if ok else 'OUTSIDE'} {SEGMENT_TOLERANCE_PCT:g} %)"))
+        f"segment {1e3 * case.fidelity.segment_length_m:g} mm against {1e3 * case.stem.length_m:g} mm over {seeds} "
+        f"packing seed(s): mean peak {verdict['segment_mean_N']:.4g} N against {verdict['full_mean_N']:.4g} N "
+        f"({verdict['peak_change_pct']:+.2f} %" + (f", standard error {se:.1f} %" if se == se else "")
+        + f"; {'within' if verdict['within_tolerance'] else 'OUTSIDE'} {SEGMENT_TOLERANCE_PCT:g} %)"))

@@ -158,3 +158,17 @@ def test_synth_is_seeded_and_refuses_unknown_effects(bench):
                                  "--out", str(bench["root"] / "x.csv"), "--store", str(bench["store"])],
                            catch_exceptions=False)
     assert err.value.field == "effect"
+
+
+def test_a_candidate_whose_runs_fail_is_left_out_with_the_reason(bench, tmp_path):
+    # Damped bonds at the calibrated stiffness (x37 Table 1) lose atoms within the first steps
+    # (README, "What the diagnosis says"): on a 3 mm stem that costs seconds.
+    calibrated = Path(__file__).resolve().parent.parent / "docs" / "examples" / "quick-campaign-liggghts" / "optimised.toml"
+    small = load_case(calibrated).with_values({"fidelity.segment_length_m": 3e-3, "fidelity.speedup": 1000.0})
+    case = tmp_path / "calibrated-small.toml"
+    case.write_text(small.to_toml())
+    peaks = Path(__file__).resolve().parent.parent / "reference" / "measured" / "fig9_physical_peaks.csv"
+    s = diagnose(bench, peaks, "failing", candidates=("bond_damping",), case=case, extra=("--grid-points", 3))
+    assert "bond_damping" in s["skipped"]
+    assert "runs failed" in s["skipped"]["bond_damping"] and "damping_ratio" in s["skipped"]["bond_damping"]
+    assert s["winner"] is None and not s["ranking"]

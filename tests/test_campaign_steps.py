@@ -4,7 +4,7 @@ import pytest
 
 from tomatodem.campaign.steps import (CONFIRMATION_REACH, MIN_FRACTION_OF_CENTRE, ascent_step, bracket,
                                       centre_replicate_index, confirmation_step, response_surface_design,
-                                      screen_design, surface_gradient, validation_table)
+                                      screen_design, validation_table)
 from tomatodem.case import load_case
 from tomatodem.errors import CaseError
 
@@ -65,12 +65,6 @@ def test_validation_errors_in_percent():
     assert row["second_force_N_error_pct"] == pytest.approx(10.0)
     assert row["second_time_s_error_pct"] == pytest.approx(0.0)
 
-
-
-def test_surface_gradient_of_a_quadratic_is_exact():
-    # f = 3 + 2a - b + 0.5ab + a^2: grad = (2 + 0.5b + 2a, -1 + 0.5a)
-    f = lambda p: 3 + 2 * p[0] - p[1] + 0.5 * p[0] * p[1] + p[0] ** 2
-    assert surface_gradient(f, [0.3, -0.4]) == pytest.approx([2 - 0.2 + 0.6, -1 + 0.15], abs=1e-8)
 
 
 def test_confirmation_step_is_newton_along_the_gradient_and_stays_near_the_region():

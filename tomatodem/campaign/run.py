@@ -357,7 +357,7 @@ class Campaign:
             self.say(f"  confirmation run {len(rows) - 1}: {response:.4g} N ({100 * error:.2f} % from the target)")
             if error <= cfg.confirmation_tolerance or len(rows) > cfg.confirmation_steps or not np.isfinite(response):
                 break
-            grad = steps.surface_gradient(lambda p: float(self.surface_model.predict(np.atleast_2d(p))[0]), point)
+            grad = self.surface_model.gradient(point)[0]
             point = steps.confirmation_step(point, grad, response, cfg.target_N)
         df = pd.DataFrame(rows)
         self.write_csv(df, "confirmation.csv")

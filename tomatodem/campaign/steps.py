@@ -114,18 +114,6 @@ def centre_replicate_index(df: pd.DataFrame, factors: list[str]) -> np.ndarray:
     return out
 
 
-def surface_gradient(predict, point, h: float = 1e-4) -> np.ndarray:
-    """Central-difference gradient of a fitted surface at a coded point (exact for a quadratic
-    up to round-off)."""
-    point = np.asarray(point, float)
-    grad = np.empty(point.size)
-    for k in range(point.size):
-        e = np.zeros(point.size)
-        e[k] = h
-        grad[k] = (predict(point + e) - predict(point - e)) / (2 * h)
-    return grad
-
-
 # A confirmation step may not leave the response-surface region by more than this (coded units):
 # beyond it the fitted quadratic is an extrapolation.
 CONFIRMATION_REACH = 1.5

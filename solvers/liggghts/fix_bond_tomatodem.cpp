@@ -19,6 +19,13 @@
 //   With `separation F` (F > 0) a bond also breaks when the centre distance exceeds
 //   F (r_a + r_b): EDEM keeps a bond only while the two contact spheres (radius F r)
 //   overlap, and its contact - with the bond on it - ends when they part.
+// * `contact off`: an intact bonded pair feels its bond only. The granular pair style has no
+//   per-pair switch, so after every neighbour-list build the fix deletes intact bonded pairs
+//   from the pair style's list (pre_force: after the build, before the pair forces), and
+//   with them their entries of the contact-history list that runs parallel to it. A break
+//   asks for a rebuild at the next step, which puts the pair back with a fresh contact
+//   history, as a new contact. Off by default, and then the fix neither hooks pre_force nor
+//   forces a rebuild, so runs without it are unchanged.
 // * Optional damping with ratio beta of the critical value for each bond mode, not
 //   stored and not part of the breakage test:
 //     F_n,d = -2 beta sqrt(m* k_n A) v_n,    F_t,d = -2 beta sqrt(m* k_s A) v_t,
@@ -51,7 +58,9 @@
 #include "domain.h"
 #include "error.h"
 #include "force.h"
+#include "neigh_list.h"
 #include "neighbor.h"
+#include "pair_gran.h"
 #include "update.h"
 
 using namespace LAMMPS_NS;
@@ -251,7 +260,8 @@ bool parse_positive_int(const std::string &s, long &out) {
 
 FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
     : Fix(lmp, narg, arg), placed_(false), criterion_(STRESS), damping_(0.0), separation_(0.0),
-      breaklog_(NULL), nbonds_(0), periodic_(false), verified_at_build_(-1) {
+      contact_(true), breaklog_(NULL), nbonds_(0), periodic_(false), verified_at_build_(-1),
+      excluded_at_build_(-1) {
   for (int t = 0; t < MAX_TYPES; t++) nbroken_type_[t] = 0;
 
   if (comm->nprocs > 1)
@@ -277,6 +287,10 @@ FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
     } else if (std::strcmp(key, "separation") == 0) {
       if (!parse_double(val, separation_) || separation_ < 0.0)
         error->all(FLERR, "fix tomatodem/bond: separation must be a finite factor >= 0 (0: off)");
+    } else if (std::strcmp(key, "contact") == 0) {
+      if (val == "on") contact_ = true;
+      else if (val == "off") contact_ = false;
+      else error->all(FLERR, "fix tomatodem/bond: contact must be on or off");
     } else if (std::strcmp(key, "breaklog") == 0) {
       logfile = arg[iarg + 1];
     } else {
@@ -293,6 +307,12 @@ FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
     std::fflush(breaklog_);
   }
 
+  if (!contact_) {
+    // Neighbor::decide rebuilds on a step equal to next_reneighbor (set when a bond breaks).
+    force_reneighbor = 1;
+    next_reneighbor = -1;
+  }
+
   vector_flag = 1;
   size_vector = 3 + MAX_TYPES;
   global_freq = 1;
@@ -303,7 +323,7 @@ FixBondTomatodem::~FixBondTomatodem() {
   if (breaklog_) std::fclose(breaklog_);
 }
 
-int FixBondTomatodem::setmask() { return POST_FORCE; }
+int FixBondTomatodem::setmask() { return contact_ ? POST_FORCE : POST_FORCE | PRE_FORCE; }
 
 void FixBondTomatodem::read_bond_file(const char *path) {
   std::ifstream in(path);
@@ -396,6 +416,8 @@ void FixBondTomatodem::init() {
   if (!atom->sphere_flag || !atom->omega_flag || !atom->torque_flag || !atom->rmass_flag)
     error->all(FLERR, "fix tomatodem/bond requires atom_style sphere");
   if (atom->map_style == 0) error->all(FLERR, "fix tomatodem/bond requires atom_modify map array");
+  if (!contact_ && !force->pair_match("gran", 0))
+    error->all(FLERR, "fix tomatodem/bond: contact off needs a granular pair style (pair_style gran)");
 }
 
 int FixBondTomatodem::local_index(int tag) {
@@ -463,6 +485,69 @@ void FixBondTomatodem::setup(int) {
 }
 
 void FixBondTomatodem::post_force(int) { apply(true); }
+
+// Setup builds the lists and then sets neighbor->ncalls to 0, so setup always excludes and
+// the run's first rebuild (ncalls 1) is told apart from it.
+void FixBondTomatodem::setup_pre_force(int) {
+  exclude_bonded_pairs();
+  excluded_at_build_ = neighbor->ncalls;
+}
+
+void FixBondTomatodem::pre_force(int) {
+  if (neighbor->ncalls == excluded_at_build_) return;
+  exclude_bonded_pairs();
+  excluded_at_build_ = neighbor->ncalls;
+}
+
+// Deletes every intact bonded pair from the granular pair style's neighbour list, keeping
+// the contact-history list (a touch flag and dnum doubles per neighbour, indexed like the
+// neighbour list and read back by fix contacthistory through the same numneigh) aligned.
+void FixBondTomatodem::exclude_bonded_pairs() {
+  PairGran *pair = static_cast<PairGran *>(force->pair_match("gran", 0));
+  NeighList *list = pair->list;
+  NeighList *history = pair->listgranhistory;
+  const int dnum = pair->dnum();
+  const int nall = atom->nlocal + atom->nghost;
+  const int *tag = atom->tag;
+
+  partner_start_.assign(nall + 1, 0);
+  std::vector<std::pair<int, int> > ends;
+  ends.reserve(2 * bonds_.size());
+  for (size_t k = 0; k < bonds_.size(); k++) {
+    const int i = local_index(bonds_[k].tag[0]), j = local_index(bonds_[k].tag[1]);
+    ends.push_back(std::make_pair(i, bonds_[k].tag[1]));
+    ends.push_back(std::make_pair(j, bonds_[k].tag[0]));
+    partner_start_[i + 1]++;
+    partner_start_[j + 1]++;
+  }
+  for (int i = 0; i < nall; i++) partner_start_[i + 1] += partner_start_[i];
+  partner_tag_.resize(ends.size());
+  std::vector<int> fill(partner_start_.begin(), partner_start_.end() - 1);
+  for (size_t e = 0; e < ends.size(); e++) partner_tag_[fill[ends[e].first]++] = ends[e].second;
+
+  for (int ii = 0; ii < list->inum; ii++) {
+    const int i = list->ilist[ii];
+    const int *first = &partner_tag_[0] + partner_start_[i], *last = &partner_tag_[0] + partner_start_[i + 1];
+    if (first == last) continue;
+    int *jlist = list->firstneigh[i];
+    int *touch = history ? history->firstneigh[i] : NULL;
+    double *shear = history ? history->firstdouble[i] : NULL;
+    const int jnum = list->numneigh[i];
+    int kept = 0;
+    for (int jj = 0; jj < jnum; jj++) {
+      if (std::find(first, last, tag[jlist[jj] & NEIGHMASK]) != last) continue;
+      if (kept != jj) {
+        jlist[kept] = jlist[jj];
+        if (history) {
+          touch[kept] = touch[jj];
+          std::copy(shear + dnum * jj, shear + dnum * (jj + 1), shear + dnum * kept);
+        }
+      }
+      kept++;
+    }
+    list->numneigh[i] = kept;
+  }
+}
 
 // One pass over the intact bonds in file order, LANES at a time: forces are summed in a
 // fixed order, and a bond that breaks is dropped from the list in the same pass (the rest
@@ -568,6 +653,7 @@ void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, bool ver
       const bool by_gap = len > bl.gap_max;
       if (by_sigma || by_tau || by_gap) {
         nbroken_type_[p.type - 1]++;
+        if (!contact_) next_reneighbor = update->ntimestep + 1;
         log_break(bl, load(x[i]) + lane(s.la, l) * bl.n, sigma, tau,
                   by_sigma && by_tau ? "sigma+tau" : by_sigma ? "sigma" : by_tau ? "tau" : "separation");
         continue;

@@ -2,12 +2,16 @@
 
 Deck syntax:
   fix ID all tomatodem/bond file BONDFILE [criterion stress|force] [damping BETA]
-                                          [separation F] [breaklog CSVFILE]
+                                          [separation F] [contact on|off] [breaklog CSVFILE]
 
 Needs `atom_style sphere`, `atom_modify map array`, `communicate single vel yes`, one MPI
 process (bond state is a global list keyed by atom tags; domain decomposition is refused).
-The fix only adds bond forces and torques; the pair style's Hertz contact still acts
-between bonded particles that overlap.
+The fix only adds bond forces and torques. With `contact on` (the default, EDEM's model) the
+pair style's Hertz contact still acts between bonded particles that overlap; with `contact
+off` an intact bonded pair interacts through its bond only (YADE's CohFrict holds one
+interaction per pair): the fix takes intact bonded pairs out of the granular pair style's
+neighbour list after every build, and a pair whose bond breaks gets its contact back at
+the next step's re-neighbouring.
 
 Global vector f_ID[n]: [1] intact bonds, [2] broken bonds, [3] elastic energy stored in
 the intact bonds (J), [3+t] broken bonds of type t (t = 1..8).
@@ -29,6 +33,8 @@ class FixBondTomatodem : public Fix {
   int setmask();
   void init();
   void setup(int);
+  void setup_pre_force(int);
+  void pre_force(int);
   void post_force(int);
   double compute_vector(int);
 
@@ -87,6 +93,7 @@ class FixBondTomatodem : public Fix {
   void step_bonds(size_t first, int used, bool advance, bool verify, size_t &kept);
   void log_break(const Bond &b, const Vec3 &at, double sigma, double tau, const char *which);
   int local_index(int tag);
+  void exclude_bonded_pairs();
 
   std::vector<Params> params_;
   std::vector<Bond> bonds_;  // intact bonds only, in the file's order
@@ -95,11 +102,16 @@ class FixBondTomatodem : public Fix {
   Criterion criterion_;
   double damping_;
   double separation_;  // break when distance > separation_ (r_a + r_b); 0: never
+  bool contact_;       // bonded pairs also in the pair style's contact (EDEM); false: bond only
   FILE *breaklog_;
   int nbonds_;  // as read from the file
   int nbroken_type_[MAX_TYPES];
   bool periodic_;  // any periodic dimension: separation() takes the nearest image
   bigint verified_at_build_;     // neighbor->ncalls when the local indices were last checked
+  bigint excluded_at_build_;     // neighbor->ncalls when bonded pairs were last taken out (contact off)
+  // Intact bonds' partner tags per local atom (CSR), rebuilt with each exclusion; kept as
+  // members so each rebuild reuses the storage.
+  std::vector<int> partner_start_, partner_tag_;
 };
 
 }  // namespace LAMMPS_NS

@@ -160,6 +160,8 @@ SCHEMA: dict[str, dict] = {
         "damping_ratio": Num(0.0, 1.0, "", "viscous bond damping as a fraction of critical"),
         "break_on_separation": Flag("also break a bond when its contact spheres part: centre distance > "
                                     "contact_radius_factor x (r_a + r_b), as EDEM drops the contact"),
+        "contact_while_bonded": Flag("bonded particles that overlap also interact by Hertz-Mindlin contact besides "
+                                     "their bond (EDEM); false: through the bond only, until it breaks"),
     },
     "blade": {
         "thickness_m": Num(1e-5, 0.05, "m", "blade thickness along the stem axis"),
@@ -182,6 +184,8 @@ SCHEMA: dict[str, dict] = {
         "yade_check_interval": Num(1, 1000, "steps", "steps between YADE's Python bond checks (stress criterion, "
                                    "contact of touching bonded particles, parting); LIGGGHTS checks every step",
                                    integer=True),
+        "yade_facet_hertzian": Flag("YADE's sphere-facet (blade, anvil) Hertz radius: true: R* = r, a sphere on a "
+                                    "plane, as LIGGGHTS; false: YADE's default 2r/3"),
     },
 }
 

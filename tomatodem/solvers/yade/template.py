@@ -91,6 +91,8 @@ class YadeTemplate:
             stress_criterion=int(case.bonds.criterion == "stress"),
             # The Python bond check's interval (docs/case.md: the default's cost and error).
             check_every=case.fidelity.yade_check_interval,
+            bonded_contact=int(case.bonds.contact_while_bonded),
+            facet_hertzian=int(case.fidelity.yade_facet_hertzian),
             dt=step["dt_s"], n_steps=rig.n_steps, output_every=rig.output_every,
             blade_velocity=rig.blade_velocity_m_s,
             stem={"young": e_stem, "poisson": mat.poisson_ratio, "density": mat.density_kg_m3,

@@ -26,6 +26,7 @@ def write_deck(scenario: TwoParticleScenario, workdir: Path, check_every: int = 
         **kinematics_context(scenario),
         stress_criterion=int(scenario.criterion == "stress"),
         check_every=check_every,
+        bonded_contact=1,
         radius=scenario.particle_radius_m,
     )
     (workdir / SCRIPT).write_text(text)

@@ -31,8 +31,9 @@ MODES = ("matched", "native")
 # Rolling friction "off" for both solvers. Not 0: YADE's Mindlin law caps its rolling spring at
 # eta * R_mean * F_n only when that cap is > 0, so eta = 0 leaves an *unlimited* elastic rolling
 # spring (stiffness krot from the template), while LIGGGHTS's cdt model at 0 applies no torque.
-# At 1e-9 both apply a torque of at most 1e-9 R F_n, i.e. none.
-ROLLING_OFF = 1e-9
+# This small because with fidelity.yade_facet_hertzian a facet counts as a sphere of radius 1e8 r,
+# so R_mean on the blade is 5e7 r: the cap there is 5e-8 r F_n, between spheres 1e-15 r F_n: none.
+ROLLING_OFF = 1e-15
 
 # (field, value, why): the matched-mode case is case.with_values of these.
 MATCHED = (
@@ -42,12 +43,16 @@ MATCHED = (
     ("bonds.break_on_separation", False,
      "YADE tests parting in that Python pass, not in its law, and only for bonds the previous pass found near "
      "parting; off, every bond breaks by its force limits, which both solvers test every step"),
+    ("bonds.contact_while_bonded", False,
+     "LIGGGHTS's pair style adds full Hertz-Mindlin (normal and tangential, with friction) to the bond of two "
+     "overlapping bonded particles; YADE's CohFrict holds one interaction per pair, so it could add only a linear "
+     "normal spring and no tangential contact. Off, a bonded pair is its bond's springs alone in both (LIGGGHTS: "
+     "fix tomatodem/bond contact off), and Hertz-Mindlin in both once the bond breaks"),
     ("fidelity.yade_check_interval", 1,
-     "the Python pass also adds the contact of touching bonded particles (LIGGGHTS: the pair style, every step) "
-     "and breaks on the bond's own tension where YADE's limit sees bond + contact; every step, as LIGGGHTS. "
-     "Between passes the engaged contact spring pulls once the pair separates, and YADE's tension limit counts it: "
-     "measured on the 3 mm stem at Table 1's strengths x 1e-3, YADE broke 4,611 bonds at 50 (the stem shattered) "
-     "and 2,001 at 1, LIGGGHTS 1,891"),
+     "the Python pass also turns a bond YADE broke in shear (left as a frictional contact with the bond's "
+     "stiffness) into a Hertz-Mindlin contact, and LIGGGHTS gives the pair its contact back the next step"),
+    ("fidelity.yade_facet_hertzian", True,
+     "sphere on blade or anvil: LIGGGHTS's Hertz radius R* = r (a plane); YADE's facet default 2r/3, 18 % softer"),
     ("bonds.damping_ratio", 0.0, "YADE's CohFrict law has no viscous bond damping (the YADE template refuses it)"),
     ("contact.stem_stem.rolling_friction", ROLLING_OFF,
      "LIGGGHTS: constant directional torque (cdt) with the pair's reduced radius; YADE: an "
@@ -88,19 +93,19 @@ MODEL_DIFFERENCES = (
     {"aspect": "contact of two bonded particles that overlap",
      "liggghts": "the pair style's full Hertz-Mindlin acts besides the bond (as in EDEM): normal Hertz and "
                  "the tangential spring 8 G* sqrt(R* delta) with Coulomb friction; at 1e-6 m overlap of two xylem "
-                 "particles these are ~15-20 times the bond's own k A springs",
+                 "particles these are ~15-20 times the bond's own k A springs. bonds.contact_while_bonded = false: "
+                 "none (fix tomatodem/bond contact off), Hertz-Mindlin once the bond breaks",
      "yade": "one interaction per pair: the bond's normal spring gets a constant linear stiffness (Hertz "
-             "secant at 2 % overlap) added, switched on/off by the pass every fidelity.yade_check_interval steps "
-             "(every step in matched mode); no tangential contact spring and no friction while bonded (only the "
-             "bond's k_s A). Measured in matched mode on a brittle 3 mm stem: YADE's cut peak 10-15 % below "
-             "LIGGGHTS's, 27 % below without the linear spring (docs/compare.md)",
-     "matched": False},
+             "secant at 2 % overlap) added, switched on/off by the pass every fidelity.yade_check_interval steps; "
+             "no tangential contact spring and no friction while bonded (only the bond's k_s A). "
+             "bonds.contact_while_bonded = false: the bond's springs only, Hertz-Mindlin once the bond breaks",
+     "matched": True},
     {"aspect": "bonded pairs made overlapping",
      "liggghts": "Hertz pushes them apart from step 0: the specimen relaxes and bonds part before the blade "
-                 "arrives (measured: 43 of 6,228 on the quick segment)",
+                 "arrives (measured: 43 of 6,228 on the quick segment); unstressed with contact_while_bonded = false",
      "yade": "the contact spring engages at the overlap a check first sees, so the pair starts unstressed "
              "(measured: none break before the blade arrives)",
-     "matched": False},
+     "matched": True},
     {"aspect": "normal contact damping (Hertz-Mindlin)",
      "liggghts": "2 sqrt(5/6) beta sqrt(m* S_n), beta = -ln e/sqrt(ln^2 e + pi^2): ratio 0.249 (e 0.41), 0.191 (e 0.51); "
                  "tensile (attractive) damping force allowed",
@@ -114,8 +119,8 @@ MODEL_DIFFERENCES = (
     {"aspect": "sphere-wall (blade, anvil) Hertz radius",
      "liggghts": "R* = r (mesh wall as a flat surface)",
      "yade": "Ig2_Facet_Sphere_ScGeom: R* = 2r/3, so the blade/anvil contact is 18 % softer "
-             "(kno 0.816 x; measured on YADE 2023.02a)",
-     "matched": False},
+             "(kno 0.816 x; measured on YADE 2023.02a); R* = r with fidelity.yade_facet_hertzian (hertzian=True)",
+     "matched": True},
     {"aspect": "rolling friction model",
      "liggghts": "cdt: constant torque mu_r F_n R* against the relative spin, R* = r1 r2/(r1+r2) (r on a wall), "
                  "per type pair (stem-stem 0.24, stem-steel 0.28)",

@@ -61,10 +61,10 @@ def relative(result, feature):
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "measured on this stem (seeds 1, 2, 3): peak displacement agrees (+0.9, +3.9, -3.0 %), peak force does not: "
-    "YADE's is 14.5, 13.3 and 9.9 % lower. The contact of overlapping bonded particles differs (LIGGGHTS adds "
-    "Hertz-Mindlin, normal and tangential; YADE a linear normal spring only); without YADE's spring it is 27 % "
-    "lower (docs/compare.md)"))
+    "measured on this stem with bonded pairs bond-only in both solvers and YADE's facet radius matched (seeds 1, 2, "
+    "3): YADE - LIGGGHTS cut-peak force -5.0, -5.7, +7.9 % and displacement -3.6, -6.7, +61 % (seed 3: YADE's "
+    "largest force is a second peak at 1.58 mm; its first peak is +1.1 % and -3.8 %). Was -14.5/-13.3/-9.9 % in "
+    "force with the bonded-overlap contact; what is left is not a case field (docs/compare.md)"))
 def test_matched_peak_force_and_displacement_agree_within_5_percent(matched):
     result, _ = matched
     assert abs(relative(result, "cut_peak_force_N")) <= TOLERANCE_PCT
@@ -72,8 +72,8 @@ def test_matched_peak_force_and_displacement_agree_within_5_percent(matched):
 
 
 def test_matched_peak_displacement_agrees_within_5_percent(matched):
-    # The half of the target that is met (measured +0.9, +3.9, -3.0 % on seeds 1-3): the brittle stem's
-    # peak is where its bond network fails, the same in both solvers.
+    # Met on this seed (-3.6 %; seeds 2 and 3: -6.7 and +61 %, docs/compare.md): the brittle stem's first
+    # peak is where its bond network fails, nearly the same in both solvers.
     result, _ = matched
     assert abs(relative(result, "cut_peak_displacement_m")) <= TOLERANCE_PCT
 
@@ -82,11 +82,11 @@ def test_both_solvers_integrate_the_same_bonds_and_break_them_by_force_limits_on
     result, _ = matched
     breaks = result["breaks"]
     for solver in cmp.SOLVERS:
-        # The event log and the bonds_intact history agree, and only the force limits break bonds
-        # (matched mode turns separation breakage off).
-        assert breaks[solver]["logged"] == breaks[solver]["from_bonds_intact"] > 0
+        # The event log and the bonds_intact history agree up to its last sample, and only the force
+        # limits break bonds (matched mode turns separation breakage off).
+        assert breaks[solver]["logged_by_last_sample"] == breaks[solver]["from_bonds_intact"] > 0
         assert set(breaks[solver]["by_criterion"]) <= {"sigma", "tau", "sigma+tau"}
-    # Measured: 1,464 against 1,557 broken of 4,613 (seed 1); 2,039/2,077 and 1,784/1,726 (seeds 2, 3).
+    # Measured: 1,709 against 1,588 broken of 4,613 (seed 1); 2,087/2,016 and 1,814/1,742 (seeds 2, 3).
     a, b = (breaks[s]["logged"] for s in cmp.SOLVERS)
     assert abs(b - a) <= 0.15 * a
 

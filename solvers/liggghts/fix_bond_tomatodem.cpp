@@ -122,17 +122,22 @@ typedef FixBondTomatodem::Vec3 Vec3;
 #else
 #define BOND_PASS_CLONES __attribute__((target_clones("avx", "default")))
 #endif
-typedef double Wide __attribute__((vector_size(32)));  // four lanes: two SSE2 registers or one AVX
+typedef FixBondTomatodem::Wide Wide;
 typedef double Half __attribute__((vector_size(16)));  // __m128d
-const int LANES = sizeof(Wide) / sizeof(double);
-
-KERNEL double lane(const Wide &v, int l) { return v[l]; }
-KERNEL void set_lane(Wide &v, int l, double s) { v[l] = s; }
+typedef long long WideMask __attribute__((vector_size(32)));  // lane compare results, and shuffle indices
+const int LANES = FixBondTomatodem::LANES;
 
 KERNEL Wide root(const Wide &v) {
   const Half lo = _mm_sqrt_pd(Half{v[0], v[1]}), hi = _mm_sqrt_pd(Half{v[2], v[3]});
   return Wide{lo[0], lo[1], hi[0], hi[1]};
 }
+// Bit l set where lane l of the compare result m is true.
+KERNEL int mask_bits(const WideMask &m) {
+  const Wide d = (Wide)m;
+  return _mm_movemask_pd(Half{d[0], d[1]}) | _mm_movemask_pd(Half{d[2], d[3]}) << 2;
+}
+// |v| per lane: the sign bit cleared, exactly what fabs does.
+KERNEL Wide magnitude(const Wide &v) { return (Wide)((WideMask)v & 0x7fffffffffffffffll); }
 
 template <class T>
 KERNEL V3<T> operator+(const V3<T> &a, const V3<T> &b) { return V3<T>{a.x + b.x, a.y + b.y, a.z + b.z}; }
@@ -149,14 +154,59 @@ KERNEL V3<T> cross(const V3<T> &a, const V3<T> &b) {
 KERNEL Vec3 load(const double *p) { return Vec3{p[0], p[1], p[2]}; }
 typedef V3<Wide> WideVec;
 
-KERNEL Vec3 lane(const WideVec &v, int l) { return Vec3{lane(v.x, l), lane(v.y, l), lane(v.z, l)}; }
+KERNEL Vec3 lane(const WideVec &v, int l) { return Vec3{v.x[l], v.y[l], v.z[l]}; }
 KERNEL void set_lane(WideVec &v, int l, const Vec3 &s) {
-  set_lane(v.x, l, s.x);
-  set_lane(v.y, l, s.y);
-  set_lane(v.z, l, s.z);
+  v.x[l] = s.x;
+  v.y[l] = s.y;
+  v.z[l] = s.z;
 }
-KERNEL void add_to(double *p, const Vec3 &a) { p[0] += a.x; p[1] += a.y; p[2] += a.z; }
-KERNEL void subtract_from(double *p, const Vec3 &a) { p[0] -= a.x; p[1] -= a.y; p[2] -= a.z; }
+KERNEL Half load_pair(const double *p) {
+  Half h;
+  std::memcpy(&h, p, sizeof h);
+  return h;
+}
+KERNEL void store_pair(double *p, const Half &h) { std::memcpy(p, &h, sizeof h); }
+
+// The 3-vectors at rows[0..3] (atom data: x, y, z in a row) as one WideVec, lane l from
+// rows[l]: two pairs (x, y) to a 256-bit half each, then one unpack per component, where
+// inserting 12 doubles one by one takes twice the instructions.
+KERNEL WideVec gather(const double *const rows[LANES]) {
+  const Half p0 = load_pair(rows[0]), p1 = load_pair(rows[1]), p2 = load_pair(rows[2]), p3 = load_pair(rows[3]);
+  const Wide lo = {p0[0], p0[1], p2[0], p2[1]}, hi = {p1[0], p1[1], p3[0], p3[1]};
+  return WideVec{__builtin_shuffle(lo, hi, WideMask{0, 4, 2, 6}), __builtin_shuffle(lo, hi, WideMask{1, 5, 3, 7}),
+                 Wide{rows[0][2], rows[1][2], rows[2][2], rows[3][2]}};
+}
+
+// The inverse for adding forces: lane l of v as its (x, y) pair and its z.
+struct Rows {
+  Half xy[LANES];
+  double z[LANES];
+};
+KERNEL Rows rows_of(const WideVec &v) {
+  const Wide lo = __builtin_shuffle(v.x, v.y, WideMask{0, 4, 2, 6}), hi = __builtin_shuffle(v.x, v.y, WideMask{1, 5, 3, 7});
+  return Rows{{Half{lo[0], lo[1]}, Half{hi[0], hi[1]}, Half{lo[2], lo[3]}, Half{hi[2], hi[3]}}, {v.z[0], v.z[1], v.z[2], v.z[3]}};
+}
+// p[0..2] += (xy, z), the same three IEEE additions as one at a time.
+KERNEL void add_to(double *p, const Half &xy, double z) {
+  store_pair(p, load_pair(p) + xy);
+  p[2] += z;
+}
+KERNEL void subtract_from(double *p, const Half &xy, double z) {
+  store_pair(p, load_pair(p) - xy);
+  p[2] -= z;
+}
+
+// Rows of four doubles at rows[0..3] transposed: lane l of result k is rows[l][k].
+KERNEL void transpose(const double *const rows[LANES], Wide out[LANES]) {
+  Wide r[LANES];
+  for (int l = 0; l < LANES; l++) std::memcpy(&r[l], rows[l], sizeof(Wide));
+  const Wide a = __builtin_shuffle(r[0], r[1], WideMask{0, 4, 2, 6}), b = __builtin_shuffle(r[0], r[1], WideMask{1, 5, 3, 7});
+  const Wide c = __builtin_shuffle(r[2], r[3], WideMask{0, 4, 2, 6}), d = __builtin_shuffle(r[2], r[3], WideMask{1, 5, 3, 7});
+  out[0] = __builtin_shuffle(a, c, WideMask{0, 1, 4, 5});
+  out[1] = __builtin_shuffle(b, d, WideMask{0, 1, 4, 5});
+  out[2] = __builtin_shuffle(a, c, WideMask{2, 3, 6, 7});
+  out[3] = __builtin_shuffle(b, d, WideMask{2, 3, 6, 7});
+}
 
 // Turns v (perpendicular to the bond) with the bond over one step. First the rotation
 // that carries unit vector n0 onto unit vector n1 about n0 x n1: for v perpendicular to n0
@@ -177,7 +227,7 @@ KERNEL WideVec turned_with_bond(const WideVec &v, const WideVec &n0_plus_n1, con
 // What the bond law needs of LANES bonds, one per lane, and what it gives back.
 struct BondLanes {
   WideVec d, va, vb, wa, wb;  // x_b - x_a (nearest image); velocities and spins of a and b
-  Wide frac_a, kn_a, ks_a, ks_j, kn_j2;
+  Wide frac_a, kn_a, ks_j, ks_a_dt, kn_j2_dt;  // ks_a_dt, kn_j2_dt: k_s A dt, k_n J/2 dt
   Wide c_normal, c_shear, c_twist, c_bend;  // damping coefficients, damped runs only
   Wide fn, mn;  // stored state: read, and written back when advancing
   WideVec ft, mt, n;
@@ -206,9 +256,8 @@ KERNEL void bond_law(BondLanes &s, double dt, bool advance, bool damped) {
     const Wide cay_c = (1.0 - t * t) * scale, cay_s = 2.0 * t * scale;
     const Wide inv_1pc = 1.0 / (1.0 + dot(s.n, n));
     const WideVec n0_plus_n1 = s.n + n;
-    const Wide ks_a_dt = s.ks_a * dt, kn_j2_dt = s.kn_j2 * dt;
-    s.ft = turned_with_bond(s.ft, n0_plus_n1, n, inv_1pc, cay_c, cay_s) - ks_a_dt * vt;
-    s.mt = turned_with_bond(s.mt, n0_plus_n1, n, inv_1pc, cay_c, cay_s) - kn_j2_dt * wt;
+    s.ft = turned_with_bond(s.ft, n0_plus_n1, n, inv_1pc, cay_c, cay_s) - s.ks_a_dt * vt;
+    s.mt = turned_with_bond(s.mt, n0_plus_n1, n, inv_1pc, cay_c, cay_s) - s.kn_j2_dt * wt;
     s.fn = s.fn - vn * s.kn_a * dt;
     s.mn = s.mn - wn * s.ks_j * dt;
     s.n = n;
@@ -250,7 +299,7 @@ bool parse_positive_int(const std::string &s, long &out) {
 }  // namespace
 
 FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
-    : Fix(lmp, narg, arg), placed_(false), criterion_(STRESS), damping_(0.0), separation_(0.0),
+    : Fix(lmp, narg, arg), slots_(0), intact_(0), placed_(false), criterion_(STRESS), damping_(0.0), separation_(0.0),
       breaklog_(NULL), nbonds_(0), periodic_(false), verified_at_build_(-1) {
   for (int t = 0; t < MAX_TYPES; t++) nbroken_type_[t] = 0;
 
@@ -333,11 +382,10 @@ void FixBondTomatodem::read_bond_file(const char *path) {
         error->all(FLERR, msg);
       }
       declared = m;
-      bonds_.reserve(m);
+      groups_.reserve((m + LANES - 1) / LANES);
       continue;
     }
 
-    Bond b;
     long id1, id2, type;
     double val[5];
     bool ok = fields.size() == 8 && parse_positive_int(fields[0], id1) &&
@@ -355,9 +403,6 @@ void FixBondTomatodem::read_bond_file(const char *path) {
       std::snprintf(msg, sizeof msg, "fix tomatodem/bond: line %ld: pair %ld %ld bonded twice", lineno, id1, id2);
       error->all(FLERR, msg);
     }
-    b.tag[0] = id1;
-    b.tag[1] = id2;
-    b.local[0] = b.local[1] = -1;
     const double key[] = {static_cast<double>(type), val[0], val[1], val[2], val[3], val[4]};
     const std::pair<std::map<std::vector<double>, int>::iterator, bool> slot =
         param_index.insert(std::make_pair(std::vector<double>(key, key + 6), static_cast<int>(params_.size())));
@@ -376,20 +421,46 @@ void FixBondTomatodem::read_bond_file(const char *path) {
       p.twist_stress = rb / polar;
       p.bend_stress = 2.0 * rb / polar;
       params_.push_back(p);
+      LaneParams q;
+      q.kn_a = p.kn_a;
+      q.ks_j = p.ks_j;
+      q.ks_a_dt = q.kn_j2_dt = 0.0;  // set each pass, from the run's time step
+      q.inv_area = p.inv_area;
+      q.bend_stress = p.bend_stress;
+      q.twist_stress = p.twist_stress;
+      q.sigma_max = p.sigma_max;
+      q.tau_max = p.tau_max;
+      lane_params_.push_back(q);
     }
-    b.param = slot.first->second;
-    // Set from the particles by place_bonds.
-    b.frac_a = b.gap_max = 0.0;
-    b.fn = b.mn = 0.0;
-    b.ft = b.mt = b.n = Vec3();
-    bonds_.push_back(b);
+    const size_t k = slots_++;
+    const int l = k % LANES;
+    if (l == 0) {
+      // All state zero until place_bonds; lanes not filled stay dead padding.
+      BondGroup g;
+      std::memset(&g, 0, sizeof g);
+      g.dead = (1 << LANES) - 1;
+      groups_.push_back(g);
+    }
+    BondGroup &g = groups_.back();
+    g.tag[0][l] = id1;
+    g.tag[1][l] = id2;
+    g.param[l] = slot.first->second;
+    g.dead &= ~(1 << l);
   }
-  if (declared < 0 || static_cast<long>(bonds_.size()) != declared) {
+  if (declared < 0 || static_cast<long>(slots_) != declared) {
     std::snprintf(msg, sizeof msg, "fix tomatodem/bond: bond file declares %ld bonds but lists %ld",
-                  declared, static_cast<long>(bonds_.size()));
+                  declared, static_cast<long>(slots_));
     error->all(FLERR, msg);
   }
-  nbonds_ = static_cast<int>(bonds_.size());
+  intact_ = slots_;
+  nbonds_ = static_cast<int>(slots_);
+}
+
+template <class T>
+T *FixBondTomatodem::Aligned<T>::allocate(size_t n) {
+  void *p = NULL;
+  if (posix_memalign(&p, 64, n * sizeof(T)) != 0) throw std::bad_alloc();
+  return static_cast<T *>(p);
 }
 
 void FixBondTomatodem::init() {
@@ -432,25 +503,28 @@ void FixBondTomatodem::place_bonds() {
   if (placed_) return;
   periodic_ = domain->xperiodic || domain->yperiodic || domain->zperiodic;
   double *radius = atom->radius, *rmass = atom->rmass;
-  if (damping_ > 0.0) damping_coeffs_.resize(bonds_.size());
-  for (size_t k = 0; k < bonds_.size(); k++) {
-    Bond &b = bonds_[k];
-    const int i = b.local[0] = local_index(b.tag[0]), j = b.local[1] = local_index(b.tag[1]);
-    bond_axis(i, j, b.n);
+  if (damping_ > 0.0) damping_groups_.resize(groups_.size());
+  for (size_t k = 0; k < slots_; k++) {
+    BondGroup &g = groups_[k / LANES];
+    const int l = k % LANES;
+    const int i = g.local[0][l] = local_index(g.tag[0][l]), j = g.local[1][l] = local_index(g.tag[1][l]);
+    Vec3 n;
+    bond_axis(i, j, n);
+    set_lane(g.n, l, n);
     const double rsum = radius[i] + radius[j];
-    b.frac_a = radius[i] / rsum;
-    b.gap_max = separation_ > 0.0 ? separation_ * rsum : HUGE_VAL;
+    g.frac_a[l] = radius[i] / rsum;
+    g.gap_max[l] = separation_ > 0.0 ? separation_ * rsum : HUGE_VAL;
     if (damping_ > 0.0) {
-      const Params &p = params_[b.param];
+      const Params &p = params_[g.param[l]];
       const double meff = rmass[i] * rmass[j] / (rmass[i] + rmass[j]);
       const double ia = 0.4 * rmass[i] * radius[i] * radius[i];
       const double ib = 0.4 * rmass[j] * radius[j] * radius[j];
       const double ieff = ia * ib / (ia + ib);
-      Damping &c = damping_coeffs_[k];
-      c.normal = 2.0 * damping_ * std::sqrt(meff * p.kn_a);
-      c.shear = 2.0 * damping_ * std::sqrt(meff * p.ks_a);
-      c.twist = 2.0 * damping_ * std::sqrt(ieff * p.ks_j);
-      c.bend = 2.0 * damping_ * std::sqrt(ieff * p.kn_j2);
+      DampingGroup &c = damping_groups_[k / LANES];
+      c.normal[l] = 2.0 * damping_ * std::sqrt(meff * p.kn_a);
+      c.shear[l] = 2.0 * damping_ * std::sqrt(meff * p.ks_a);
+      c.twist[l] = 2.0 * damping_ * std::sqrt(ieff * p.ks_j);
+      c.bend[l] = 2.0 * damping_ * std::sqrt(ieff * p.kn_j2);
     }
   }
   placed_ = true;
@@ -464,27 +538,84 @@ void FixBondTomatodem::setup(int) {
 
 void FixBondTomatodem::post_force(int) { apply(true); }
 
-// One pass over the intact bonds in file order, LANES at a time: forces are summed in a
-// fixed order, and a bond that breaks is dropped from the list in the same pass (the rest
-// keep their order).
+// Atoms change places (sort, exchange, deletion) only on steps that rebuild the neighbour
+// lists, and always before the rebuild; so the cached local indices need checking only once
+// after each rebuild. Bonds broken since the last check are dropped here, the others moved
+// down in order: one pass of copies per rebuild, where dropping each at once would move
+// every later bond on each step with a break.
+void FixBondTomatodem::check_local_indices() {
+  const int *tag = atom->tag;
+  const int nlocal = atom->nlocal;
+  const bool damped = !damping_groups_.empty();
+  size_t out = 0;
+  for (size_t k = 0; k < slots_; k++) {
+    BondGroup &g = groups_[k / LANES];
+    const int l = k % LANES;
+    if (g.dead >> l & 1) continue;
+    // The tag check catches sorting and exchange alike (tags are unique among the nlocal atoms).
+    for (int e = 0; e < 2; e++)
+      if (g.local[e][l] >= nlocal || tag[g.local[e][l]] != g.tag[e][l]) g.local[e][l] = local_index(g.tag[e][l]);
+    if (out != k) {
+      BondGroup &d = groups_[out / LANES];
+      const int m = out % LANES;
+      d.fn[m] = g.fn[l];
+      d.mn[m] = g.mn[l];
+      set_lane(d.ft, m, lane(g.ft, l));
+      set_lane(d.mt, m, lane(g.mt, l));
+      set_lane(d.n, m, lane(g.n, l));
+      d.frac_a[m] = g.frac_a[l];
+      d.gap_max[m] = g.gap_max[l];
+      for (int e = 0; e < 2; e++) {
+        d.tag[e][m] = g.tag[e][l];
+        d.local[e][m] = g.local[e][l];
+      }
+      d.param[m] = g.param[l];
+      d.dead &= ~(1 << m);
+      if (damped) {
+        const DampingGroup &cg = damping_groups_[k / LANES];
+        DampingGroup &cd = damping_groups_[out / LANES];
+        cd.normal[m] = cg.normal[l];
+        cd.shear[m] = cg.shear[l];
+        cd.twist[m] = cg.twist[l];
+        cd.bend[m] = cg.bend[l];
+      }
+    }
+    out++;
+  }
+  slots_ = intact_ = out;
+  groups_.resize((out + LANES - 1) / LANES);
+  if (damped) damping_groups_.resize(groups_.size());
+  // Padding lanes point at atom 0 (there is one: a group exists only with intact bonds).
+  for (size_t k = out; k < groups_.size() * LANES; k++) {
+    BondGroup &g = groups_[k / LANES];
+    g.dead |= 1 << (k % LANES);
+    g.local[0][k % LANES] = g.local[1][k % LANES] = 0;
+  }
+}
+
 void FixBondTomatodem::apply(bool advance) {
 #ifdef TOMATODEM_PASS_TIMING
   const double start_ns = PassTiming::now_ns();
-  const size_t timed_bonds = bonds_.size();
+  const size_t timed_bonds = intact_;
 #endif
   // Read once a pass rather than once a bond (the box cannot change its periodicity mid-run).
   periodic_ = domain->xperiodic || domain->yperiodic || domain->zperiodic;
-  // Atoms change places (sort, exchange, deletion) only on steps that rebuild the neighbour
-  // lists, and always before the rebuild; so the cached local indices need checking only
-  // once after each rebuild.
-  const bool verify = neighbor->ncalls != verified_at_build_;
-  verified_at_build_ = neighbor->ncalls;
-  const size_t count = bonds_.size();
-  size_t kept = 0;
-  for (size_t k = 0; k < count; k += LANES)
-    step_bonds(k, static_cast<int>(std::min<size_t>(LANES, count - k)), advance, verify, kept);
-  bonds_.resize(kept);
-  if (!damping_coeffs_.empty()) damping_coeffs_.resize(kept);
+  if (neighbor->ncalls != verified_at_build_) {
+    check_local_indices();
+    verified_at_build_ = neighbor->ncalls;
+  }
+  for (size_t p = 0; p < params_.size(); p++) {
+    lane_params_[p].ks_a_dt = params_[p].ks_a * update->dt;
+    lane_params_[p].kn_j2_dt = params_[p].kn_j2 * update->dt;
+  }
+  // The pass takes atom data at base + 3 i, which is where LAMMPS' memory->grow puts row i
+  // (one block, row pointers into it); saves a pointer load per atom and array.
+  const int last = atom->nlocal - 1;
+  if (last >= 0 && (atom->x[last] != atom->x[0] + 3 * last || atom->v[last] != atom->v[0] + 3 * last ||
+                    atom->omega[last] != atom->omega[0] + 3 * last || atom->f[last] != atom->f[0] + 3 * last ||
+                    atom->torque[last] != atom->torque[0] + 3 * last))
+    error->all(FLERR, "fix tomatodem/bond: atom arrays are not one block per array");
+  if (!groups_.empty()) step_bonds(advance);
 #ifdef TOMATODEM_PASS_TIMING
   if (advance && timed_bonds > 0) {
     pass_timing.pass_ns_per_bond.push_back((PassTiming::now_ns() - start_ns) / timed_bonds);
@@ -494,117 +625,159 @@ void FixBondTomatodem::apply(bool advance) {
 #endif
 }
 
-// Bonds first .. first + used - 1 (used <= LANES): gathered into lanes, the law, then one
-// at a time in order: breakage, forces and torques, and the bond moved to bonds_[kept++]
-// (kept < first + l only after a bond broke in this pass).
-// Lanes past `used` repeat the first bond and are dropped.
-BOND_PASS_CLONES
-void FixBondTomatodem::step_bonds(size_t first, int used, bool advance, bool verify, size_t &kept) {
-  double **x = atom->x, **v = atom->v, **omega = atom->omega;
-  double **f = atom->f, **torque = atom->torque;
-  const int *tag = atom->tag;
-  const int nlocal = atom->nlocal;
-  const bool damped = !damping_coeffs_.empty();
-
-  BondLanes s;
-  for (int l = 0; l < LANES; l++) {
-    Bond &b = bonds_[first + (l < used ? l : 0)];
-    // Indices change only when atoms are sorted or exchanged; the tag check catches both
-    // (tags are unique among the nlocal atoms) at the cost of two loads.
-    if (verify) {
-      if (b.local[0] >= nlocal || tag[b.local[0]] != b.tag[0]) b.local[0] = local_index(b.tag[0]);
-      if (b.local[1] >= nlocal || tag[b.local[1]] != b.tag[1]) b.local[1] = local_index(b.tag[1]);
-    }
+// One pass over the bond groups in list order. Per group: the atom data, state and
+// constants of its four bonds gathered into lanes, the law, the state stored back, the
+// breakage test on all lanes at once; then the forces and torques added one bond at a time
+// in list order, which keeps every atom's sums in the order of the one-bond-at-a-time code
+// (the results are byte-identical to it). A bond that breaks becomes a dead lane.
+template <bool ADVANCE, bool DAMPED>
+inline __attribute__((always_inline)) void FixBondTomatodem::pass_groups() {
+  const double *const x = atom->x[0], *const v = atom->v[0], *const omega = atom->omega[0];
+  double *const f = atom->f[0], *const torque = atom->torque[0];
+  const double dt = update->dt;
+  const LaneParams *const lp = &lane_params_[0];
 #ifdef TOMATODEM_CHECK_VERIFY
-    if (tag[b.local[0]] != b.tag[0] || tag[b.local[1]] != b.tag[1]) error->all(FLERR, "UNVERIFIED STALE INDEX");
+  const int *tag = atom->tag;
 #endif
-    const int i = b.local[0], j = b.local[1];
-    const Params &p = params_[b.param];
-    set_lane(s.d, l, separation(i, j));
-    set_lane(s.va, l, load(v[i]));
-    set_lane(s.vb, l, load(v[j]));
-    set_lane(s.wa, l, load(omega[i]));
-    set_lane(s.wb, l, load(omega[j]));
-    set_lane(s.frac_a, l, b.frac_a);
-    set_lane(s.kn_a, l, p.kn_a);
-    set_lane(s.ks_a, l, p.ks_a);
-    set_lane(s.ks_j, l, p.ks_j);
-    set_lane(s.kn_j2, l, p.kn_j2);
-    set_lane(s.fn, l, b.fn);
-    set_lane(s.mn, l, b.mn);
-    set_lane(s.ft, l, b.ft);
-    set_lane(s.mt, l, b.mt);
-    set_lane(s.n, l, b.n);
-    if (damped) {
-      const Damping &c = damping_coeffs_[first + (l < used ? l : 0)];
-      set_lane(s.c_normal, l, c.normal);
-      set_lane(s.c_shear, l, c.shear);
-      set_lane(s.c_twist, l, c.twist);
-      set_lane(s.c_bend, l, c.bend);
+  for (size_t k = 0; k < groups_.size(); k++) {
+    BondGroup &g = groups_[k];
+    int a[LANES], b[LANES];  // offsets of the atoms' rows
+    for (int l = 0; l < LANES; l++) {
+      a[l] = 3 * g.local[0][l];
+      b[l] = 3 * g.local[1][l];
     }
-  }
+    BondLanes s;
+    {
+      const double *const xa[LANES] = {x + a[0], x + a[1], x + a[2], x + a[3]};
+      const double *const xb[LANES] = {x + b[0], x + b[1], x + b[2], x + b[3]};
+      s.d = gather(xb) - gather(xa);
+    }
+    if (periodic_)
+      for (int l = 0; l < LANES; l++) {
+        double d[3] = {s.d.x[l], s.d.y[l], s.d.z[l]};
+        domain->minimum_image(d);
+        set_lane(s.d, l, load(d));
+      }
+    {
+      const double *const va[LANES] = {v + a[0], v + a[1], v + a[2], v + a[3]};
+      const double *const vb[LANES] = {v + b[0], v + b[1], v + b[2], v + b[3]};
+      const double *const wa[LANES] = {omega + a[0], omega + a[1], omega + a[2], omega + a[3]};
+      const double *const wb[LANES] = {omega + b[0], omega + b[1], omega + b[2], omega + b[3]};
+      s.va = gather(va);
+      s.vb = gather(vb);
+      s.wa = gather(wa);
+      s.wb = gather(wb);
+    }
+    const LaneParams *const p[LANES] = {lp + g.param[0], lp + g.param[1], lp + g.param[2], lp + g.param[3]};
+    {
+      const double *const rows[LANES] = {&p[0]->kn_a, &p[1]->kn_a, &p[2]->kn_a, &p[3]->kn_a};
+      Wide c[LANES];
+      transpose(rows, c);
+      s.kn_a = c[0];
+      s.ks_j = c[1];
+      s.ks_a_dt = c[2];
+      s.kn_j2_dt = c[3];
+    }
+    s.frac_a = g.frac_a;
+    s.fn = g.fn;
+    s.mn = g.mn;
+    s.ft = g.ft;
+    s.mt = g.mt;
+    s.n = g.n;
+    if (DAMPED) {
+      const DampingGroup &c = damping_groups_[k];
+      s.c_normal = c.normal;
+      s.c_shear = c.shear;
+      s.c_twist = c.twist;
+      s.c_bend = c.bend;
+    }
 
-  bond_law(s, update->dt, advance, damped);
+    bond_law(s, dt, ADVANCE, DAMPED);
 
-  for (int l = 0; l < used; l++) {
-    Bond &bl = bonds_[first + l];  // updated in place, then moved down over broken ones
-    const int i = bl.local[0], j = bl.local[1];
-    const double len = lane(s.len, l);
-    if (!(len > 0.0)) error->all(FLERR, "fix tomatodem/bond: bonded atoms at the same position");
-    if (advance) {
-      bl.fn = lane(s.fn, l);
-      bl.mn = lane(s.mn, l);
-      bl.ft = lane(s.ft, l);
-      bl.mt = lane(s.mt, l);
-      bl.n = lane(s.n, l);
-      const Params &p = params_[bl.param];
-      double sigma = -bl.fn * p.inv_area;
-      double tau = lane(s.ft_len, l) * p.inv_area;
+    int live = ~g.dead & ((1 << LANES) - 1);
+    if (mask_bits(~(s.len > 0.0)) & live) error->all(FLERR, "fix tomatodem/bond: bonded atoms at the same position");
+    if (ADVANCE) {
+      g.fn = s.fn;
+      g.mn = s.mn;
+      g.ft = s.ft;
+      g.mt = s.mt;
+      g.n = s.n;
+      const double *const rows[LANES] = {&p[0]->inv_area, &p[1]->inv_area, &p[2]->inv_area, &p[3]->inv_area};
+      Wide c[LANES];
+      transpose(rows, c);
+      const Wide inv_area = c[0], bend_stress = c[1], twist_stress = c[2], sigma_max = c[3];
+      const Wide tau_max = {p[0]->tau_max, p[1]->tau_max, p[2]->tau_max, p[3]->tau_max};
+      Wide sigma = -s.fn * inv_area, tau = s.ft_len * inv_area;
       if (criterion_ == STRESS) {
-        sigma += lane(s.mt_len, l) * p.bend_stress;
-        tau += std::fabs(bl.mn) * p.twist_stress;
+        sigma = sigma + s.mt_len * bend_stress;
+        tau = tau + magnitude(s.mn) * twist_stress;
       }
-      const bool by_sigma = sigma > p.sigma_max, by_tau = tau > p.tau_max;
-      const bool by_gap = len > bl.gap_max;
-      if (by_sigma || by_tau || by_gap) {
-        nbroken_type_[p.type - 1]++;
-        log_break(bl, load(x[i]) + lane(s.la, l) * bl.n, sigma, tau,
-                  by_sigma && by_tau ? "sigma+tau" : by_sigma ? "sigma" : by_tau ? "tau" : "separation");
-        continue;
+      const int by_sigma = mask_bits(sigma > sigma_max), by_tau = mask_bits(tau > tau_max);
+      const int by_gap = mask_bits(s.len > g.gap_max);
+      const int broken = (by_sigma | by_tau | by_gap) & live;
+      if (broken) {
+        for (int l = 0; l < LANES; l++) {
+          if (!(broken >> l & 1)) continue;
+          const int m = 1 << l;
+          nbroken_type_[params_[g.param[l]].type - 1]++;
+          log_break(g.param[l], g.tag[0][l], g.tag[1][l], load(x + a[l]) + s.la[l] * lane(s.n, l), sigma[l], tau[l],
+                    by_sigma & by_tau & m ? "sigma+tau" : by_sigma & m ? "sigma" : by_tau & m ? "tau" : "separation");
+        }
+        g.dead |= broken;
+        live &= ~broken;
+        intact_ -= __builtin_popcount(broken);
       }
     }
-    const Vec3 force = lane(s.force, l);
-    add_to(f[j], force);
-    subtract_from(f[i], force);
-    add_to(torque[j], lane(s.torque_b, l));
-    subtract_from(torque[i], lane(s.torque_a, l));
-    if (kept != first + l) {
-      bonds_[kept] = bl;
-      if (damped) damping_coeffs_[kept] = damping_coeffs_[first + l];
+    const Rows force = rows_of(s.force), torque_a = rows_of(s.torque_a), torque_b = rows_of(s.torque_b);
+    for (int l = 0; l < LANES; l++) {
+      if (!(live >> l & 1)) continue;
+#ifdef TOMATODEM_CHECK_VERIFY
+      if (tag[a[l] / 3] != g.tag[0][l] || tag[b[l] / 3] != g.tag[1][l]) error->all(FLERR, "UNVERIFIED STALE INDEX");
+#endif
+      add_to(f + b[l], force.xy[l], force.z[l]);
+      subtract_from(f + a[l], force.xy[l], force.z[l]);
+      add_to(torque + b[l], torque_b.xy[l], torque_b.z[l]);
+      subtract_from(torque + a[l], torque_a.xy[l], torque_a.z[l]);
     }
-    kept++;
   }
 }
 
-void FixBondTomatodem::log_break(const Bond &b, const Vec3 &at, double sigma, double tau,
+// The loops differ only in what they do, so each is its own copy: no per-group test of the
+// mode, and an undamped run never touches the damping arrays.
+BOND_PASS_CLONES
+void FixBondTomatodem::step_bonds(bool advance) {
+  const bool damped = !damping_groups_.empty();
+  if (advance) {
+    if (damped) pass_groups<true, true>();
+    else pass_groups<true, false>();
+  } else {
+    if (damped) pass_groups<false, true>();
+    else pass_groups<false, false>();
+  }
+}
+
+void FixBondTomatodem::log_break(int param, int tag_a, int tag_b, const Vec3 &at, double sigma, double tau,
                                  const char *which) {
   if (!breaklog_) return;
   std::fprintf(breaklog_, "%ld,%.17g,%d,%d,%d,%.17g,%.17g,%.17g,%s,%.17g,%.17g\n",
-               static_cast<long>(update->ntimestep), update->get_cur_time(), params_[b.param].type, b.tag[0],
-               b.tag[1], at.x, at.y, at.z, which, sigma, tau);
+               static_cast<long>(update->ntimestep), update->get_cur_time(), params_[param].type, tag_a, tag_b,
+               at.x, at.y, at.z, which, sigma, tau);
   std::fflush(breaklog_);
 }
 
 double FixBondTomatodem::compute_vector(int n) {
-  if (n == 0) return static_cast<double>(bonds_.size());
-  if (n == 1) return static_cast<double>(nbonds_ - static_cast<int>(bonds_.size()));
+  if (n == 0) return static_cast<double>(intact_);
+  if (n == 1) return static_cast<double>(nbonds_ - static_cast<int>(intact_));
   if (n == 2) {
     double e = 0.0;
-    for (size_t k = 0; k < bonds_.size(); k++) {
-      const Bond &b = bonds_[k];
-      const Params &p = params_[b.param];
-      e += 0.5 * (b.fn * b.fn / p.kn_a + dot(b.ft, b.ft) / p.ks_a + b.mn * b.mn / p.ks_j +
-                  dot(b.mt, b.mt) / p.kn_j2);
+    for (size_t k = 0; k < slots_; k++) {
+      const BondGroup &g = groups_[k / LANES];
+      const int l = k % LANES;
+      if (g.dead >> l & 1) continue;
+      const Params &p = params_[g.param[l]];
+      const double fn = g.fn[l], mn = g.mn[l];
+      const Vec3 ft = lane(g.ft, l), mt = lane(g.mt, l);
+      e += 0.5 * (fn * fn / p.kn_a + dot(ft, ft) / p.ks_a + mn * mn / p.ks_j + dot(mt, mt) / p.kn_j2);
     }
     return e;
   }

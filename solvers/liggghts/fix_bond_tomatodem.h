@@ -16,6 +16,7 @@ the intact bonds (J), [3+t] broken bonds of type t (t = 1..8).
 #define TOMATODEM_FIX_BOND_H
 
 #include <cstdio>
+#include <cstdlib>
 #include <vector>
 
 #include "fix.h"
@@ -42,6 +43,23 @@ class FixBondTomatodem : public Fix {
     T x, y, z;
   };
   typedef V3<double> Vec3;
+  // Four doubles, one bond per lane: two SSE2 registers or one AVX register.
+  typedef double Wide __attribute__((vector_size(32)));
+  static const int LANES = sizeof(Wide) / sizeof(double);
+
+  // 64-byte aligned storage for the bond groups, so a group's vectors are loaded and stored
+  // whole (C++11's std::allocator only guarantees 16 bytes).
+  template <class T>
+  struct Aligned {
+    typedef T value_type;
+    Aligned() {}
+    template <class U>
+    Aligned(const Aligned<U> &) {}
+    T *allocate(size_t n);
+    void deallocate(T *p, size_t) { std::free(p); }
+    bool operator==(const Aligned &) const { return true; }
+    bool operator!=(const Aligned &) const { return false; }
+  };
 
  private:
   // Constants shared by every bond with the same line in the bond file (type, k_n, k_s,
@@ -55,26 +73,39 @@ class FixBondTomatodem : public Fix {
     double sigma_max, tau_max;  // Pa
     double inv_area, twist_stress, bend_stress;  // 1/A, R_b/J, 2 R_b/J: load -> stress
   };
-  // One intact bond: what every step reads and writes, 128 bytes (two cache lines).
-  struct Bond {
-    int tag[2];
-    // Local indices of tag[0], tag[1] when last looked up; checked against atom->tag
-    // each step and looked up again only when atoms were sorted or exchanged.
-    int local[2];
-    int param;        // index into params_
-    double frac_a;    // r_a / (r_a + r_b): contact point distance from a, per unit length
-    double gap_max;   // break when the centre distance exceeds this (m); inf: never
+  // What the pass reads of a Params record, laid out as rows of four so that the records of
+  // a group's four bonds turn into lanes by a 4x4 transpose; ks_a_dt and kn_j2_dt are
+  // ks_a dt and kn_j2 dt, the products the law takes, formed once a pass.
+  struct LaneParams {
+    double kn_a, ks_j, ks_a_dt, kn_j2_dt;
+    double inv_area, bend_stress, twist_stress, sigma_max;
+    double tau_max;
+  };
+  // Four consecutive bonds of the list, one per lane, each field of the law stored as one
+  // vector: the pass loads and stores the state four bonds at a time, and a group fills
+  // eight cache lines, 128 bytes a bond.
+  struct BondGroup {
     // Elastic state of the force/moment that particle tag[1] feels (tag[0] feels the
     // opposite), kept in the bond's current frame: scalar normal parts along n (F_n < 0
     // in tension), vector tangential parts perpendicular to n.
-    double fn, mn;
-    Vec3 ft, mt;
-    Vec3 n;  // unit vector tag[0] -> tag[1] at the previous step
+    Wide fn, mn;
+    V3<Wide> ft, mt;
+    V3<Wide> n;       // unit vector tag[0] -> tag[1] at the previous step
+    Wide frac_a;      // r_a / (r_a + r_b): contact point distance from a, per unit length
+    Wide gap_max;     // break when the centre distance exceeds this (m); inf: never
+    int tag[2][LANES];
+    // Local indices of tag[0], tag[1] when last looked up; checked against atom->tag after
+    // each neighbour-list build and looked up again only when atoms were sorted or exchanged.
+    int local[2][LANES];
+    int param[LANES];  // index into params_
+    // Bit l: lane l holds no intact bond (it broke since the last compaction, or it pads the
+    // last group). Its forces are not added and it is dropped at the next compaction.
+    int dead;
   };
   // Viscous coefficients 2 beta sqrt(m* k) of the four modes, per bond; kept beside
-  // bonds_ (same index) and only when damping is on, so undamped runs stream less.
-  struct Damping {
-    double normal, shear, twist, bend;
+  // groups_ (same index) and only when damping is on, so undamped runs stream less.
+  struct DampingGroup {
+    Wide normal, shear, twist, bend;
   };
 
   enum Criterion { STRESS, FORCE };
@@ -83,15 +114,23 @@ class FixBondTomatodem : public Fix {
   Vec3 separation(int i, int j);
   double bond_axis(int i, int j, Vec3 &n);
   void place_bonds();
+  void check_local_indices();
   void apply(bool advance);
-  void step_bonds(size_t first, int used, bool advance, bool verify, size_t &kept);
-  void log_break(const Bond &b, const Vec3 &at, double sigma, double tau, const char *which);
+  void step_bonds(bool advance);
+  template <bool ADVANCE, bool DAMPED>
+  void pass_groups();
+  void log_break(int param, int tag_a, int tag_b, const Vec3 &at, double sigma, double tau, const char *which);
   int local_index(int tag);
 
   std::vector<Params> params_;
-  std::vector<Bond> bonds_;  // intact bonds only, in the file's order
-  std::vector<Damping> damping_coeffs_;
-  bool placed_;  // bonds_ geometry taken from the particles (first setup)
+  std::vector<LaneParams, Aligned<LaneParams> > lane_params_;
+  // Intact bonds in the file's order, LANES a group; broken ones stay as dead lanes until
+  // the next compaction (check_local_indices), so the others keep their order.
+  std::vector<BondGroup, Aligned<BondGroup> > groups_;
+  std::vector<DampingGroup, Aligned<DampingGroup> > damping_groups_;
+  size_t slots_;   // lanes in use, intact or dead: the bonds left at the last compaction
+  size_t intact_;  // intact bonds
+  bool placed_;  // bond geometry taken from the particles (first setup)
   Criterion criterion_;
   double damping_;
   double separation_;  // break when distance > separation_ (r_a + r_b); 0: never

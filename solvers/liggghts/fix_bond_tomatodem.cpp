@@ -167,14 +167,30 @@ KERNEL Half load_pair(const double *p) {
 }
 KERNEL void store_pair(double *p, const Half &h) { std::memcpy(p, &h, sizeof h); }
 
+// Lane loops are unrolled by hand (GCC at -O2 keeps short loops over small arrays as loops
+// through the stack, which costs more than the arithmetic).
+#define EACH_LANE _Pragma("GCC unroll 4") for (int l = 0; l < LANES; l++)
+
 // The 3-vectors at rows[0..3] (atom data: x, y, z in a row) as one WideVec, lane l from
-// rows[l]: two pairs (x, y) to a 256-bit half each, then one unpack per component, where
-// inserting 12 doubles one by one takes twice the instructions.
+// rows[l]: each lane's component loaded straight into its place.
 KERNEL WideVec gather(const double *const rows[LANES]) {
-  const Half p0 = load_pair(rows[0]), p1 = load_pair(rows[1]), p2 = load_pair(rows[2]), p3 = load_pair(rows[3]);
-  const Wide lo = {p0[0], p0[1], p2[0], p2[1]}, hi = {p1[0], p1[1], p3[0], p3[1]};
-  return WideVec{__builtin_shuffle(lo, hi, WideMask{0, 4, 2, 6}), __builtin_shuffle(lo, hi, WideMask{1, 5, 3, 7}),
+  return WideVec{Wide{rows[0][0], rows[1][0], rows[2][0], rows[3][0]}, Wide{rows[0][1], rows[1][1], rows[2][1], rows[3][1]},
                  Wide{rows[0][2], rows[1][2], rows[2][2], rows[3][2]}};
+}
+// to[l] - from[l] for the rows of two atoms per lane: the (x, y) pairs subtracted in 128-bit
+// halves as they are loaded, then moved into lanes, which needs half the loads and lane
+// moves of gathering both and subtracting. Same IEEE subtractions, same bits.
+KERNEL WideVec difference(const double *const to[LANES], const double *const from[LANES]) {
+  Half xy[LANES];
+  double z[LANES];
+  EACH_LANE {
+    xy[l] = load_pair(to[l]) - load_pair(from[l]);
+    z[l] = to[l][2] - from[l][2];
+  }
+  const Wide lo = __builtin_shuffle(Wide{xy[0][0], xy[0][1], 0.0, 0.0}, Wide{xy[2][0], xy[2][1], 0.0, 0.0}, WideMask{0, 1, 4, 5});
+  const Wide hi = __builtin_shuffle(Wide{xy[1][0], xy[1][1], 0.0, 0.0}, Wide{xy[3][0], xy[3][1], 0.0, 0.0}, WideMask{0, 1, 4, 5});
+  return WideVec{__builtin_shuffle(lo, hi, WideMask{0, 4, 2, 6}), __builtin_shuffle(lo, hi, WideMask{1, 5, 3, 7}),
+                 Wide{z[0], z[1], z[2], z[3]}};
 }
 
 // The inverse for adding forces: lane l of v as its (x, y) pair and its z.
@@ -196,12 +212,11 @@ KERNEL void subtract_from(double *p, const Half &xy, double z) {
   p[2] -= z;
 }
 
-// Rows of four doubles at rows[0..3] transposed: lane l of result k is rows[l][k].
-KERNEL void transpose(const double *const rows[LANES], Wide out[LANES]) {
-  Wide r[LANES];
-  for (int l = 0; l < LANES; l++) std::memcpy(&r[l], rows[l], sizeof(Wide));
-  const Wide a = __builtin_shuffle(r[0], r[1], WideMask{0, 4, 2, 6}), b = __builtin_shuffle(r[0], r[1], WideMask{1, 5, 3, 7});
-  const Wide c = __builtin_shuffle(r[2], r[3], WideMask{0, 4, 2, 6}), d = __builtin_shuffle(r[2], r[3], WideMask{1, 5, 3, 7});
+// Four aligned rows of four doubles transposed: lane l of result k is rows[l][k].
+KERNEL void transpose(const Wide *const rows[LANES], Wide out[LANES]) {
+  const Wide r0 = *rows[0], r1 = *rows[1], r2 = *rows[2], r3 = *rows[3];
+  const Wide a = __builtin_shuffle(r0, r1, WideMask{0, 4, 2, 6}), b = __builtin_shuffle(r0, r1, WideMask{1, 5, 3, 7});
+  const Wide c = __builtin_shuffle(r2, r3, WideMask{0, 4, 2, 6}), d = __builtin_shuffle(r2, r3, WideMask{1, 5, 3, 7});
   out[0] = __builtin_shuffle(a, c, WideMask{0, 1, 4, 5});
   out[1] = __builtin_shuffle(b, d, WideMask{0, 1, 4, 5});
   out[2] = __builtin_shuffle(a, c, WideMask{2, 3, 6, 7});
@@ -226,7 +241,7 @@ KERNEL WideVec turned_with_bond(const WideVec &v, const WideVec &n0_plus_n1, con
 
 // What the bond law needs of LANES bonds, one per lane, and what it gives back.
 struct BondLanes {
-  WideVec d, va, vb, wa, wb;  // x_b - x_a (nearest image); velocities and spins of a and b
+  WideVec d, dv, wa, wb;  // x_b - x_a (nearest image), v_b - v_a; spins of a and b
   Wide frac_a, kn_a, ks_j, ks_a_dt, kn_j2_dt;  // ks_a_dt, kn_j2_dt: k_s A dt, k_n J/2 dt
   Wide c_normal, c_shear, c_twist, c_bend;  // damping coefficients, damped runs only
   Wide fn, mn;  // stored state: read, and written back when advancing
@@ -243,7 +258,7 @@ KERNEL void bond_law(BondLanes &s, double dt, bool advance, bool damped) {
 
   // Velocity of b relative to a at c: v_b + w_b x (c - x_b) - v_a - w_a x (c - x_a),
   // with c - x_a = la n and c - x_b = -lb n, i.e. v_b - v_a - (lb w_b + la w_a) x n.
-  const WideVec vrel = (s.vb - s.va) - cross(lb * s.wb + la * s.wa, n);
+  const WideVec vrel = s.dv - cross(lb * s.wb + la * s.wa, n);
   const WideVec wrel = s.wb - s.wa;
   const Wide vn = dot(vrel, n), wn = dot(wrel, n);
   const WideVec vt = vrel - vn * n, wt = wrel - wn * n;
@@ -422,13 +437,8 @@ void FixBondTomatodem::read_bond_file(const char *path) {
       p.bend_stress = 2.0 * rb / polar;
       params_.push_back(p);
       LaneParams q;
-      q.kn_a = p.kn_a;
-      q.ks_j = p.ks_j;
-      q.ks_a_dt = q.kn_j2_dt = 0.0;  // set each pass, from the run's time step
-      q.inv_area = p.inv_area;
-      q.bend_stress = p.bend_stress;
-      q.twist_stress = p.twist_stress;
-      q.sigma_max = p.sigma_max;
+      q.law = Wide{p.kn_a, p.ks_j, 0.0, 0.0};  // k_s A dt, k_n J/2 dt: set each pass, from the run's time step
+      q.strength = Wide{p.inv_area, p.bend_stress, p.twist_stress, p.sigma_max};
       q.tau_max = p.tau_max;
       lane_params_.push_back(q);
     }
@@ -605,8 +615,8 @@ void FixBondTomatodem::apply(bool advance) {
     verified_at_build_ = neighbor->ncalls;
   }
   for (size_t p = 0; p < params_.size(); p++) {
-    lane_params_[p].ks_a_dt = params_[p].ks_a * update->dt;
-    lane_params_[p].kn_j2_dt = params_[p].kn_j2 * update->dt;
+    lane_params_[p].law[2] = params_[p].ks_a * update->dt;
+    lane_params_[p].law[3] = params_[p].kn_j2 * update->dt;
   }
   // The pass takes atom data at base + 3 i, which is where LAMMPS' memory->grow puts row i
   // (one block, row pointers into it); saves a pointer load per atom and array.
@@ -642,7 +652,7 @@ inline __attribute__((always_inline)) void FixBondTomatodem::pass_groups() {
   for (size_t k = 0; k < groups_.size(); k++) {
     BondGroup &g = groups_[k];
     int a[LANES], b[LANES];  // offsets of the atoms' rows
-    for (int l = 0; l < LANES; l++) {
+    EACH_LANE {
       a[l] = 3 * g.local[0][l];
       b[l] = 3 * g.local[1][l];
     }
@@ -650,10 +660,10 @@ inline __attribute__((always_inline)) void FixBondTomatodem::pass_groups() {
     {
       const double *const xa[LANES] = {x + a[0], x + a[1], x + a[2], x + a[3]};
       const double *const xb[LANES] = {x + b[0], x + b[1], x + b[2], x + b[3]};
-      s.d = gather(xb) - gather(xa);
+      s.d = difference(xb, xa);
     }
     if (periodic_)
-      for (int l = 0; l < LANES; l++) {
+      EACH_LANE {
         double d[3] = {s.d.x[l], s.d.y[l], s.d.z[l]};
         domain->minimum_image(d);
         set_lane(s.d, l, load(d));
@@ -663,14 +673,13 @@ inline __attribute__((always_inline)) void FixBondTomatodem::pass_groups() {
       const double *const vb[LANES] = {v + b[0], v + b[1], v + b[2], v + b[3]};
       const double *const wa[LANES] = {omega + a[0], omega + a[1], omega + a[2], omega + a[3]};
       const double *const wb[LANES] = {omega + b[0], omega + b[1], omega + b[2], omega + b[3]};
-      s.va = gather(va);
-      s.vb = gather(vb);
+      s.dv = difference(vb, va);
       s.wa = gather(wa);
       s.wb = gather(wb);
     }
     const LaneParams *const p[LANES] = {lp + g.param[0], lp + g.param[1], lp + g.param[2], lp + g.param[3]};
     {
-      const double *const rows[LANES] = {&p[0]->kn_a, &p[1]->kn_a, &p[2]->kn_a, &p[3]->kn_a};
+      const Wide *const rows[LANES] = {&p[0]->law, &p[1]->law, &p[2]->law, &p[3]->law};
       Wide c[LANES];
       transpose(rows, c);
       s.kn_a = c[0];
@@ -702,7 +711,7 @@ inline __attribute__((always_inline)) void FixBondTomatodem::pass_groups() {
       g.ft = s.ft;
       g.mt = s.mt;
       g.n = s.n;
-      const double *const rows[LANES] = {&p[0]->inv_area, &p[1]->inv_area, &p[2]->inv_area, &p[3]->inv_area};
+      const Wide *const rows[LANES] = {&p[0]->strength, &p[1]->strength, &p[2]->strength, &p[3]->strength};
       Wide c[LANES];
       transpose(rows, c);
       const Wide inv_area = c[0], bend_stress = c[1], twist_stress = c[2], sigma_max = c[3];
@@ -716,7 +725,7 @@ inline __attribute__((always_inline)) void FixBondTomatodem::pass_groups() {
       const int by_gap = mask_bits(s.len > g.gap_max);
       const int broken = (by_sigma | by_tau | by_gap) & live;
       if (broken) {
-        for (int l = 0; l < LANES; l++) {
+        EACH_LANE {
           if (!(broken >> l & 1)) continue;
           const int m = 1 << l;
           nbroken_type_[params_[g.param[l]].type - 1]++;
@@ -729,7 +738,7 @@ inline __attribute__((always_inline)) void FixBondTomatodem::pass_groups() {
       }
     }
     const Rows force = rows_of(s.force), torque_a = rows_of(s.torque_a), torque_b = rows_of(s.torque_b);
-    for (int l = 0; l < LANES; l++) {
+    EACH_LANE {
       if (!(live >> l & 1)) continue;
 #ifdef TOMATODEM_CHECK_VERIFY
       if (tag[a[l] / 3] != g.tag[0][l] || tag[b[l] / 3] != g.tag[1][l]) error->all(FLERR, "UNVERIFIED STALE INDEX");

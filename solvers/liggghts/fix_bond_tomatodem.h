@@ -73,12 +73,11 @@ class FixBondTomatodem : public Fix {
     double sigma_max, tau_max;  // Pa
     double inv_area, twist_stress, bend_stress;  // 1/A, R_b/J, 2 R_b/J: load -> stress
   };
-  // What the pass reads of a Params record, laid out as rows of four so that the records of
-  // a group's four bonds turn into lanes by a 4x4 transpose; ks_a_dt and kn_j2_dt are
-  // ks_a dt and kn_j2 dt, the products the law takes, formed once a pass.
+  // What the pass reads of a Params record, as aligned rows of four, so that the records
+  // of a group's four bonds turn into lanes by a 4x4 transpose.
   struct LaneParams {
-    double kn_a, ks_j, ks_a_dt, kn_j2_dt;
-    double inv_area, bend_stress, twist_stress, sigma_max;
+    Wide law;       // k_n A, k_s J, k_s A dt, k_n J/2 dt (the products the law takes, formed once a pass)
+    Wide strength;  // 1/A, 2 R_b/J, R_b/J, sigma_max
     double tau_max;
   };
   // Four consecutive bonds of the list, one per lane, each field of the law stored as one

@@ -3,7 +3,7 @@
 import pytest
 
 from tomatodem.campaign.steps import (CONFIRMATION_REACH, MIN_FRACTION_OF_CENTRE, ascent_step, bracket,
-                                      centre_replicate_index, confirmation_step, response_surface_design,
+                                      centre_replicate_index, coded_floor, confirmation_step, response_surface_design,
                                       screen_design, validation_table)
 from tomatodem.case import load_case
 from tomatodem.errors import CaseError
@@ -74,6 +74,16 @@ def test_confirmation_step_is_newton_along_the_gradient_and_stays_near_the_regio
     assert nxt == pytest.approx([2.0 * 4 / 25, 2.0 * 3 / 25])
     far = confirmation_step([0.0, 0.0], [0.01, 0.0], 0.0, 28.9)
     assert far[0] == CONFIRMATION_REACH
+
+
+def test_confirmation_step_keeps_each_factor_above_a_tenth_of_its_centre():
+    # A bond radius on a region [0.5, 3] x 1e-4 m around a 2.5e-4 m centre: a tenth of it, 2.5e-5 m,
+    # is coded -1.2; a step that wants 1.5 units below the region stops there.
+    lowest = coded_floor([2.5e-4, 1e8], [(0.5e-4, 3e-4), (0.5e8, 1.5e8)])
+    assert lowest == pytest.approx([(2.5e-5 - 1.75e-4) / 1.25e-4, (1e7 - 1e8) / 5e7])
+    nxt = confirmation_step([0.0, 0.0], [1.0, 0.0], 40.0, 28.9, lowest)
+    assert nxt[0] == pytest.approx(lowest[0]) and nxt[0] > -CONFIRMATION_REACH
+    assert (0.5e-4 + 3e-4) / 2 + nxt[0] * 1.25e-4 == pytest.approx(2.5e-5)
 
 
 def test_confirmation_refuses_a_flat_surface():

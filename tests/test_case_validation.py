@@ -53,6 +53,7 @@ BAD = [
     ("unknown-field", "bonds.xylem_xylem.kn", 2e8, "bonds.xylem_xylem.kn", "unknown field"),
     ("unknown-section", "solver", {"name": "liggghts"}, "solver", "unknown section"),
     ("unknown-bond-type", "bonds.pith_epidermis", {"kn_N_m3": 1.0}, "bonds.pith_epidermis", "unknown bond type"),
+    ("unknown-rolling-model", "contact.rolling_model", "epsd", "contact.rolling_model", "one of 'epsd2', 'cdt'"),
     ("newline-in-choice", "bonds.criterion", "stress\nshell rm -rf /", "bonds.criterion", "one of"),
     ("deck-command-in-name", "meta.name", "x\nshell touch pwned", "meta.name", "text matching"),
     ("python-in-description", "meta.description", "x\n__import__('os').system('id')", "meta.description", "single-line"),

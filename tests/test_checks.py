@@ -57,6 +57,22 @@ def test_speedup_verdict_judges_the_loading_and_reports_the_rest_beside_the_roun
     assert not speedup_verdict(slow, curve(shift=0.3e-3), twin, 3.0)["within_tolerance"]
 
 
+def plateau(peak_at):
+    """Ramp to 19 N at 3 mm, a plateau, a 1 N peak 0.3 mm wide at ``peak_at``, then failure."""
+    x = np.linspace(0, 8e-3, 4001)
+    f = 19 * np.minimum(x / 3e-3, 1.0) + np.maximum(0.0, 1 - np.abs(x - peak_at) / 0.3e-3)
+    f[x > peak_at + 0.3e-3] = 5.0
+    return pd.DataFrame({"displacement_m": x, "force_N": f})
+
+
+def test_a_peak_reached_a_little_later_is_the_same_peak_not_a_lower_one():
+    # Cut at the slow run's failure, the later peak would count as the plateau, 5 % low.
+    late = speedup_verdict(plateau(4e-3), plateau(4.4e-3), plateau(4.4e-3), 3.0)
+    assert late["to_failure"]["peak_change_pct"] < -3.0
+    assert late["whole"]["peak_change_pct"] == pytest.approx(0.0, abs=0.1)
+    assert late["to_failure"]["rms_change_pct"] < 3.0 and late["within_tolerance"]
+
+
 def test_segment_verdict_compares_means_and_reports_their_standard_error():
     v = segment_verdict([28.0, 35.0, 34.0], [32.0, 33.0, 30.0], 5.0)
     assert v["peak_change_pct"] == pytest.approx(100 * (97 / 3 - 95 / 3) / (95 / 3))

@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 
 from tomatodem.case import dump_toml, load_case
+from tomatodem.errors import CaseError
 from tomatodem.features import find_force_peaks
 from tomatodem.rig import build_rig
 from tomatodem.runner.core import run_all
 from tomatodem.shear import PackingCache, shear_features, shear_request
 from tomatodem.solvers.liggghts import TEMPLATE
+from tomatodem.specimen import build_specimen
 from tomatodem.timestep import time_step
 
 pytestmark = pytest.mark.solver
@@ -74,6 +76,7 @@ def test_break_events_name_their_criterion_and_lie_in_the_stem(run):
 @pytest.mark.parametrize("field,value", [
     ("bonds.xylem_xylem.kn_N_m3", "2e8\nshell touch pwned"),
     ("bonds.criterion", "stress shell touch pwned"),
+    ("contact.rolling_model", "epsd2\nshell touch pwned"),
     ("blade.thickness_m", float("nan")),
 ])
 def test_hostile_case_values_are_refused_before_any_deck_is_written(tmp_path, field, value):
@@ -101,6 +104,21 @@ def test_a_deck_holds_only_numbers_and_fixed_words(tmp_path):
     deck = (out / "deck.lmp").read_text()
     assert "shell" not in deck and "python" not in deck
     assert "paper-enhanced" not in deck  # not even the case's own name reaches the deck
+
+
+@pytest.mark.parametrize("model", ["epsd2", "cdt"])
+def test_the_rolling_model_reaches_both_liggghts_contact_laws_and_yade_takes_epsd2_only(model):
+    case = CASE.with_values({"contact.rolling_model": model, "fidelity.segment_length_m": 2e-3})
+    specimen = build_specimen(case)
+    deck = shear_request(case, "liggghts", specimen).files["deck.lmp"].decode()
+    laws = [line for line in deck.splitlines() if line.startswith(("pair_style", "fix walls"))]
+    assert len(laws) == 2 and all(f"rolling_friction {model} " in line + " " for line in laws)
+    if model == "epsd2":
+        assert "script.py" in shear_request(case, "yade", specimen).files
+    else:
+        with pytest.raises(CaseError) as err:
+            shear_request(case, "yade", specimen)
+        assert err.value.field == "contact.rolling_model" and "epsd2" in str(err.value)
 
 
 def test_same_case_and_seed_give_the_same_decks_and_the_same_result(tmp_path):

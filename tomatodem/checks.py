@@ -56,16 +56,20 @@ def speedup_verdict(slow, fast, twin, tolerance_pct: float) -> dict:
     """Is the speed-up quasi-static? ``slow`` is the run at half the speed-up, ``fast`` the preset's,
     ``twin`` the preset's with the time step changed at round-off (``ROUNDOFF_TIMESTEP``).
 
-    The verdict is on the loading up to failure (the slow run's largest force): that part is the
-    stem's deterministic response, the calibrated peak ends it, and it must move by at most
-    ``tolerance_pct`` (RMS and peak). After failure, fragments scatter chaotically: two runs that
-    differ only at round-off part there by 7-17 % RMS (measured), so no speed-up can be judged on
-    it point by point. The whole curve's change is reported beside that round-off floor.
+    The verdict is on the loading up to failure (the slow run's largest force) and on the peak,
+    each run's own largest force, the value a calibration matches; both must move by at most
+    ``tolerance_pct``. The loading is the stem's deterministic response. The peak is not cut at
+    the slow run's failure: a failure 0.1 mm later would then count as a lower peak (measured on the
+    calibrated case at seed 2: 56.45 N and 56.11 N, but 52.20 N before the slower run's failure). After
+    failure, fragments scatter chaotically: two runs that differ only at round-off part there by
+    3-17 % RMS (measured), so no speed-up can be judged on it point by point. The whole curve's
+    change is reported beside that round-off floor.
     """
     end = failure_end_m(slow)
     loading = curve_change(slow, fast, end_m=end)
-    ok = abs(loading["rms_change_pct"]) <= tolerance_pct and abs(loading["peak_change_pct"]) <= tolerance_pct
-    return {"to_failure": {"end_m": end, **loading}, "whole": curve_change(slow, fast),
+    whole = curve_change(slow, fast)
+    ok = abs(loading["rms_change_pct"]) <= tolerance_pct and abs(whole["peak_change_pct"]) <= tolerance_pct
+    return {"to_failure": {"end_m": end, **loading}, "whole": whole,
             "roundoff_floor": curve_change(fast, twin), "within_tolerance": bool(ok)}
 
 

@@ -30,7 +30,7 @@ MODES = ("matched", "native")
 
 # Rolling friction "off" for both solvers. Not 0: YADE's Mindlin law caps its rolling spring at
 # eta * R_mean * F_n only when that cap is > 0, so eta = 0 leaves an *unlimited* elastic rolling
-# spring (stiffness krot from the template), while LIGGGHTS's cdt model at 0 applies no torque.
+# spring (stiffness krot from the template), while LIGGGHTS's epsd2 and cdt at 0 apply no torque.
 # This small because with fidelity.yade_facet_hertzian a facet counts as a sphere of radius 1e8 r,
 # so R_mean on the blade is 5e7 r: the cap there is 5e-8 r F_n, between spheres 1e-15 r F_n: none.
 ROLLING_OFF = 1e-15
@@ -54,9 +54,13 @@ MATCHED = (
     ("fidelity.yade_facet_hertzian", True,
      "sphere on blade or anvil: LIGGGHTS's Hertz radius R* = r (a plane); YADE's facet default 2r/3, 18 % softer"),
     ("bonds.damping_ratio", 0.0, "YADE's CohFrict law has no viscous bond damping (the YADE template refuses it)"),
+    ("contact.rolling_model", "epsd2",
+     "YADE's Mindlin law has an elastic-plastic rolling spring only; LIGGGHTS's epsd2 is of that form, cdt a "
+     "constant torque (the YADE template refuses cdt)"),
     ("contact.stem_stem.rolling_friction", ROLLING_OFF,
-     "LIGGGHTS: constant directional torque (cdt) with the pair's reduced radius; YADE: an "
-     "elastic-plastic rolling spring capped at eta*R_mean*F_n, one eta for every contact"),
+     "the rolling springs differ (LIGGGHTS epsd2: k_t R*^2 capped at mu_r R* F_n, R* = r1 r2/(r1+r2); YADE: "
+     "krot capped at eta R_mean F_n, R_mean = (r1+r2)/2, one eta for every contact); at a vanishing cap neither "
+     "applies a torque"),
     ("contact.stem_steel.rolling_friction", ROLLING_OFF, "as above (YADE takes only the stem-stem value)"),
     ("contact.stem_stem.restitution", 1.0,
      "the contact damping differs: LIGGGHTS damps at 2 sqrt(5/6) beta(e) sqrt(m k) with "
@@ -128,8 +132,9 @@ MODEL_DIFFERENCES = (
              "(kno 0.816 x; measured on YADE 2023.02a); R* = r with fidelity.yade_facet_hertzian (hertzian=True)",
      "matched": True},
     {"aspect": "rolling friction model",
-     "liggghts": "cdt: constant torque mu_r F_n R* against the relative spin, R* = r1 r2/(r1+r2) (r on a wall), "
-                 "per type pair (stem-stem 0.24, stem-steel 0.28)",
+     "liggghts": "contact.rolling_model: epsd2 (default), an elastic spring k_t R*^2 capped at mu_r R* F_n, "
+                 "no dashpot; cdt, a constant torque mu_r R* F_n against the relative spin; R* = r1 r2/(r1+r2) "
+                 "(r on a wall), mu_r per type pair (stem-stem 0.24, stem-steel 0.28)",
      "yade": "Mindlin moment law: elastic spring krot (stiffest the time step allows) capped at "
              "eta R_mean F_n, R_mean = (r1+r2)/2 (twice LIGGGHTS's arm for equal spheres; 1.5 r on a facet), "
              "one eta (the stem-stem value) for every contact; eta = 0 means no cap, not no torque",

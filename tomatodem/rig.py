@@ -133,8 +133,10 @@ def build_rig(case, specimen, dt_s: float) -> Rig:
     half_length = specimen.length_m / 2 + ANVIL_END_MARGIN_M
     depth = max(test.stroke_m - tip_z0, 0.0) + SLOT_BELOW_STROKE_M
     velocity = test.speed_m_s * fid.speedup
-    n_steps = math.ceil(test.stroke_m / velocity / dt_s)
     output_every = max(1, round(fid.output_interval_s / fid.speedup / dt_s))
+    # The stroke rounded up to whole output intervals, so the history's last sample is the run's
+    # last step and counts every bond that broke (both solvers sample steps 0, K, 2K, ...).
+    n_steps = math.ceil(test.stroke_m / velocity / dt_s / output_every) * output_every
     m = BOX_MARGIN_M
     return Rig(
         blade=blade_triangles(profile, blade.width_m, tip_z0),

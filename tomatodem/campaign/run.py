@@ -344,6 +344,7 @@ class Campaign:
         factors, bounds = surface["factors"], [tuple(surface["bounds"][n]) for n in surface["factors"]]
         codes = [n.lower() for n in factors]
         point = np.asarray(surface["optimum_coded"], float)
+        lowest = steps.coded_floor([self.centre.get(factor(c).field) for c in codes], bounds)
         rows = []
         while True:
             natural = bounded_to_natural(np.atleast_2d(point), bounds)[0]
@@ -358,7 +359,7 @@ class Campaign:
             if error <= cfg.confirmation_tolerance or len(rows) > cfg.confirmation_steps or not np.isfinite(response):
                 break
             grad = self.surface_model.gradient(point)[0]
-            point = steps.confirmation_step(point, grad, response, cfg.target_N)
+            point = steps.confirmation_step(point, grad, response, cfg.target_N, lowest)
         df = pd.DataFrame(rows)
         self.write_csv(df, "confirmation.csv")
         best = int(np.nanargmin(np.abs(df[RESPONSE].to_numpy(float) - cfg.target_N)))

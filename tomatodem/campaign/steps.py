@@ -119,16 +119,27 @@ def centre_replicate_index(df: pd.DataFrame, factors: list[str]) -> np.ndarray:
 CONFIRMATION_REACH = 1.5
 
 
-def confirmation_step(point, grad, response: float, target: float) -> np.ndarray:
+def confirmation_step(point, grad, response: float, target: float, lowest=None) -> np.ndarray:
     """The next coded point after a confirmation run missed the target: a Newton step on the real
     model, along the fitted surface's gradient (its slope is trusted, its level is not: the
-    level is what the run just measured). Clipped to +-``CONFIRMATION_REACH``."""
+    level is what the run just measured). Clipped to +-``CONFIRMATION_REACH`` and, per factor, to
+    no lower than ``lowest`` (coded; see ``coded_floor``)."""
     grad = np.asarray(grad, float)
     norm = float(grad @ grad)
     if not norm > 0:
         raise CaseError("confirmation", "the fitted surface is flat at the optimum: no direction to correct along")
     step = np.asarray(point, float) + (target - response) * grad / norm
-    return np.clip(step, -CONFIRMATION_REACH, CONFIRMATION_REACH)
+    low = -CONFIRMATION_REACH if lowest is None else np.maximum(-CONFIRMATION_REACH, np.asarray(lowest, float))
+    return np.clip(step, low, CONFIRMATION_REACH)
+
+
+def coded_floor(centres, bounds) -> np.ndarray:
+    """The coded level of ``MIN_FRACTION_OF_CENTRE`` x each factor's centre in the surface's
+    bounds: on a region that reaches down near zero, 1.5 coded units below it can be a negative
+    stiffness or bond radius (measured: a bond radius of -4e-5 m on a 2 mm test campaign)."""
+    lo, hi = np.array(bounds, float).T
+    floor = MIN_FRACTION_OF_CENTRE * np.asarray(centres, float)
+    return (floor - (lo + hi) / 2) / ((hi - lo) / 2)
 
 
 def relative_error(simulated: float, measured: float) -> float:

@@ -150,6 +150,11 @@ SCHEMA: dict[str, dict] = {
     "material": _material("stem tissue"),
     "steel": _material("blade and anvil steel"),
     "contact": {
+        "rolling_model": Choice(("epsd2", "cdt"), "LIGGGHTS's rolling resistance. epsd2: an elastic-plastic "
+                                "rolling spring capped at the rolling friction torque, as YADE's Mindlin law; cdt: "
+                                "a constant torque against the relative spin (EDEM's standard model), which "
+                                "chatters under explicit integration and makes the quasi-static force depend on the "
+                                "time step and speed-up (README, Fidelity presets); YADE takes epsd2 only"),
         "stem_stem": _contact("stem on stem"),
         "stem_steel": _contact("stem on steel"),
     },

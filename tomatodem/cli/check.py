@@ -62,11 +62,13 @@ def speedup(case_name, solver, store, jobs, no_progress, as_json):
     load, whole, floor = verdict["to_failure"], verdict["whole"], verdict["roundoff_floor"]
     emit(result, as_json, text=(
         f"speed-up {case.fidelity.speedup:g} against {half.fidelity.speedup:g}, up to failure "
-        f"({1e3 * load['end_m']:.2f} mm): curve RMS change {load['rms_change_pct']:.2f} %, peak "
-        f"{load['peak_change_pct']:+.2f} % (tolerance {SPEEDUP_TOLERANCE_PCT:g} %); whole curve: RMS "
-        f"{whole['rms_change_pct']:.2f} %, against {floor['rms_change_pct']:.2f} % between two runs at the same "
-        f"speed-up whose time steps differ by {ROUNDOFF_TIMESTEP:g} (after failure the fragments are chaotic): "
-        f"{'within' if verdict['within_tolerance'] else 'OUTSIDE'} {SPEEDUP_TOLERANCE_PCT:g} % up to failure"))
+        f"({1e3 * load['end_m']:.2f} mm): curve RMS change {load['rms_change_pct']:.2f} %; peak "
+        f"{whole['reference_peak_N']:.2f} -> {whole['other_peak_N']:.2f} N, {whole['peak_change_pct']:+.2f} % "
+        f"(tolerance {SPEEDUP_TOLERANCE_PCT:g} % for both; round-off floor of the peak "
+        f"{floor['peak_change_pct']:+.2f} %); whole curve: RMS {whole['rms_change_pct']:.2f} %, against "
+        f"{floor['rms_change_pct']:.2f} % between two runs at the same speed-up whose time steps differ by "
+        f"{ROUNDOFF_TIMESTEP:g} (after failure the fragments are chaotic): "
+        f"{'within' if verdict['within_tolerance'] else 'OUTSIDE'} {SPEEDUP_TOLERANCE_PCT:g} %"))
 
 
 @check.command()

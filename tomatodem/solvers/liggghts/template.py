@@ -89,6 +89,8 @@ class LiggghtsTemplate:
             restitution=pair_matrix(n_stem, contact.stem_stem.restitution, contact.stem_steel.restitution),
             friction=pair_matrix(n_stem, contact.stem_stem.static_friction, contact.stem_steel.static_friction),
             rolling=pair_matrix(n_stem, contact.stem_stem.rolling_friction, contact.stem_steel.rolling_friction),
+            # A validated Choice, never the user's string as such.
+            rolling_model={"epsd2": "epsd2", "cdt": "cdt"}[contact.rolling_model],
             skin=float(specimen.radii.min()),
             dt=step["dt_s"], blade_velocity=rig.blade_velocity_m_s,
             bonded=bonded, criterion=case.bonds.criterion, damping=case.bonds.damping_ratio,

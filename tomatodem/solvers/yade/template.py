@@ -63,6 +63,9 @@ class YadeTemplate:
     def write(self, case, specimen, directory: Path, bonded: bool = True) -> list[str]:
         if case.bonds.damping_ratio:
             raise CaseError("bonds.damping_ratio", "YADE's CohFrict law has no viscous bond damping; use 0 with --solver yade")
+        if case.contact.rolling_model != "epsd2":
+            raise CaseError("contact.rolling_model", "YADE's Mindlin law resists rolling with an elastic-plastic "
+                                                     "spring only; use \"epsd2\" with --solver yade")
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         step = time_step(case, specimen)

@@ -10,7 +10,7 @@ APT_PACKAGES := liggghts libliggghts-dev libopenmpi-dev openmpi-bin yade python3
 LAUNCHER := build/liggghts-tomatodem
 JOBS ?= $(shell nproc)
 
-.PHONY: setup apt venv launcher test calibrate bench clean
+.PHONY: setup apt venv launcher test calibrate bench decks clean
 
 setup: apt venv launcher
 
@@ -41,6 +41,14 @@ calibrate: setup
 
 bench: setup
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+# The built-in paper cases' LIGGGHTS decks at their preset, written afresh (tests/test_decks.py
+# checks that the committed ones are what the tool writes, byte for byte).
+DECK_CASES := paper-enhanced paper-traditional
+decks: setup
+	@for c in $(DECK_CASES); do rm -rf decks/liggghts/$$c; \
+	  $(VENV)/bin/tomatodem deck --solver liggghts --case $$c --out decks/liggghts/$$c --store decks/.store >/dev/null || exit 1; done
+	rm -rf decks/.store
 
 clean:
 	rm -rf build

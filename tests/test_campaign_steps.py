@@ -3,8 +3,8 @@
 import pytest
 
 from tomatodem.campaign.steps import (CONFIRMATION_REACH, MIN_FRACTION_OF_CENTRE, ascent_step, bracket,
-                                      centre_replicate_index, coded_floor, confirmation_step, response_surface_design,
-                                      screen_design, validation_table)
+                                      bracketing_step, centre_replicate_index, coded_floor, confirmation_step,
+                                      response_surface_design, screen_design, validation_table)
 from tomatodem.case import load_case
 from tomatodem.errors import CaseError
 
@@ -84,6 +84,14 @@ def test_confirmation_step_keeps_each_factor_above_a_tenth_of_its_centre():
     nxt = confirmation_step([0.0, 0.0], [1.0, 0.0], 40.0, 28.9, lowest)
     assert nxt[0] == pytest.approx(lowest[0]) and nxt[0] > -CONFIRMATION_REACH
     assert (0.5e-4 + 3e-4) / 2 + nxt[0] * 1.25e-4 == pytest.approx(2.5e-5)
+
+
+def test_bracketing_step_interpolates_between_the_closest_runs_on_either_side():
+    assert bracketing_step([[0.0, 0.0], [1.0, 2.0]], [26.0, 27.0], 28.9) is None    # both below
+    # Runs at 25 (far below), 26.9 (closest below) and 30.9 (the only one above): half-way from the
+    # 26.9 N run to the 30.9 N run.
+    nxt = bracketing_step([[-1.0, 0.0], [0.0, 0.0], [1.0, 2.0]], [25.0, 26.9, 30.9], 28.9)
+    assert nxt == pytest.approx([0.5, 1.0])
 
 
 def test_confirmation_refuses_a_flat_surface():

@@ -50,9 +50,10 @@ def _confirmation_section(folder: Path, confirmation: dict) -> list[str]:
     if not runs:
         return []
     lines = ["Confirmation on the campaign's own packing (`confirmation.csv`): run 0 is the surface's optimum; "
-             "when it misses the target by more than 3 %, a Newton step along the fitted surface's gradient "
-             "corrects the level on the real model (the surface is fitted to a blend of packings through "
-             "its centre points, so its slope is trusted and its level is not).", "",
+             "when it misses the target by more than 3 %, Newton steps along the fitted surface's gradient "
+             "correct the level on the real model (the surface is fitted to a blend of packings through "
+             "its centre points, so its slope is trusted and its level is not), and once two runs lie on "
+             "either side of the target the next is where the line between them meets it.", "",
              md_table(pd.read_csv(folder / "confirmation.csv")), ""]
     if len(runs) > 1:
         lines += [f"The optimum above is run {confirmation['chosen']}.", ""]

@@ -66,7 +66,7 @@ class CampaignConfig:
     recentre_tolerance: float = 0.1
     recentre_runs: int = 8        # at most this many runs in the re-centring search
     validation_seeds: int = 3     # packings the optimum is validated on; the first is the campaign's own
-    confirmation_steps: int = 2   # Newton steps on the real model when the optimum's run misses the target
+    confirmation_steps: int = 3   # correction runs on the real model when the optimum's run misses the target
     confirmation_tolerance: float = 0.03
     overrides: dict = field(default_factory=dict)   # dotted case fields set on every case (tests, studies)
     jobs: int | None = None
@@ -337,9 +337,10 @@ class Campaign:
         """Confirmation runs of the optimum on the campaign's own packing. The surface is fitted
         to runs on that packing plus centre points on others (pure error), so its level is a
         blend of packings; when the run at its optimum misses the target by more than
-        ``confirmation_tolerance``, Newton steps along the surface's gradient correct the level
-        on the real model (at most ``confirmation_steps`` runs), as RSM practice does with a
-        failed confirmation run."""
+        ``confirmation_tolerance``, further runs correct the level on the real model (at most
+        ``confirmation_steps``), as RSM practice does with a failed confirmation run: Newton
+        steps along the surface's gradient until the runs bracket the target, then regula falsi
+        between the closest two (``steps.bracketing_step``)."""
         cfg = self.config
         factors, bounds = surface["factors"], [tuple(surface["bounds"][n]) for n in surface["factors"]]
         codes = [n.lower() for n in factors]
@@ -358,8 +359,11 @@ class Campaign:
             self.say(f"  confirmation run {len(rows) - 1}: {response:.4g} N ({100 * error:.2f} % from the target)")
             if error <= cfg.confirmation_tolerance or len(rows) > cfg.confirmation_steps or not np.isfinite(response):
                 break
-            grad = self.surface_model.gradient(point)[0]
-            point = steps.confirmation_step(point, grad, response, cfg.target_N, lowest)
+            tried = [[r[n] for n in factors] for r in rows]
+            point = steps.bracketing_step(tried, [r[RESPONSE] for r in rows], cfg.target_N)
+            if point is None:
+                grad = self.surface_model.gradient(tried[-1])[0]
+                point = steps.confirmation_step(tried[-1], grad, response, cfg.target_N, lowest)
         df = pd.DataFrame(rows)
         self.write_csv(df, "confirmation.csv")
         best = int(np.nanargmin(np.abs(df[RESPONSE].to_numpy(float) - cfg.target_N)))

@@ -133,6 +133,23 @@ def confirmation_step(point, grad, response: float, target: float, lowest=None) 
     return np.clip(step, low, CONFIRMATION_REACH)
 
 
+def bracketing_step(points, responses, target: float) -> np.ndarray | None:
+    """Once the confirmation runs lie on both sides of the target, the next point is on the line
+    between the closest run below it and the closest above, where the line through their two
+    responses meets the target (regula falsi on the real model). The surface's gradient is a fit
+    to scattered runs; two real runs that bracket the target are better evidence of where it is
+    (measured on the epsd2 quick campaign: a Newton step from a run 7.1 % high along the surface's
+    gradient gave 7.3 % high, while the line between that run and one 12.3 % low crosses the target).
+    None while every run is on one side."""
+    f = np.asarray(responses, float)
+    below, above = np.flatnonzero(f < target), np.flatnonzero(f > target)
+    if not below.size or not above.size:
+        return None
+    i, j = below[np.argmax(f[below])], above[np.argmin(f[above])]
+    a, b = np.asarray(points[i], float), np.asarray(points[j], float)
+    return a + (target - f[i]) / (f[j] - f[i]) * (b - a)
+
+
 def coded_floor(centres, bounds) -> np.ndarray:
     """The coded level of ``MIN_FRACTION_OF_CENTRE`` x each factor's centre in the surface's
     bounds: on a region that reaches down near zero, 1.5 coded units below it can be a negative

@@ -13,6 +13,7 @@ import math
 import numbers
 
 import jinja2
+import numpy as np
 
 from .. import TEMPLATES_DIR
 
@@ -27,6 +28,19 @@ def num(value) -> str:
     if not math.isfinite(x):
         raise ValueError(f"deck numbers must be finite, got {x!r}")
     return format(x, ".17g")
+
+
+def num_column(values) -> list[str]:
+    """``num`` of every entry of a 1-D int or float array, the same text, checked once per array:
+    a bond file has ~10^5 numbers and the run store renders it for every run it looks up."""
+    a = np.asarray(values)
+    if a.dtype.kind in "iu":
+        return [str(v) for v in a.tolist()]
+    if a.dtype.kind != "f":
+        raise TypeError(f"deck numbers must be int or float, got an array of {a.dtype}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("deck numbers must be finite, got a non-finite entry")
+    return [format(v, ".17g") for v in a.tolist()]
 
 
 def environment() -> jinja2.Environment:

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import CaseError
-from ..render import num
+from ..render import num, num_column
 
 MAGIC = "# tomatodem bonds v1"
 COLUMNS = ("id1", "id2", "type", "kn_N_m3", "ks_N_m3", "sigma_max_Pa", "tau_max_Pa", "rb_m")
@@ -53,7 +53,6 @@ def write_bond_file(path: Path, id1, id2, bond_type, kn_N_m3, ks_N_m3, sigma_max
         raise CaseError("bonds", "a pair of atoms is bonded twice")
 
     lines = [MAGIC, "# " + " ".join(COLUMNS), num(n)]
-    for k in range(n):
-        lines.append(" ".join(num(cols[c][k].item()) for c in COLUMNS))
+    lines += map(" ".join, zip(*(num_column(cols[c]) for c in COLUMNS)))
     Path(path).write_text("\n".join(lines) + "\n")
     return n

@@ -18,7 +18,7 @@ from ...errors import SolverError
 from ...rig import BOX_MARGIN_M, build_rig, write_stl
 from ...timestep import time_step
 from ..base import History
-from ..render import num, render
+from ..render import num, num_column, render
 from .bondfile import write_bond_file
 
 HISTORY_FILE = "history.txt"
@@ -44,11 +44,11 @@ def write_particles(path: Path, specimen, box_lo, box_hi, density: float) -> Non
     for lo, hi, axis in zip(box_lo, box_hi, "xyz"):
         lines.append(f"{num(float(lo))} {num(float(hi))} {axis}lo {axis}hi")
     lines += ["", "Atoms", ""]
-    types = specimen.layer.astype(np.int64) + 1
-    for k in range(n):
-        x, y, z = specimen.positions[k]
-        lines.append(f"{k + 1} {types[k]} {num(2.0 * float(specimen.radii[k]))} {num(density)} "
-                     f"{num(float(x))} {num(float(y))} {num(float(z))}")
+    pos = np.asarray(specimen.positions, float)
+    columns = (num_column(np.arange(1, n + 1)), num_column(specimen.layer.astype(np.int64) + 1),
+               num_column(2.0 * np.asarray(specimen.radii, float)), [num(density)] * n,
+               num_column(pos[:, 0]), num_column(pos[:, 1]), num_column(pos[:, 2]))
+    lines += map(" ".join, zip(*columns))
     path.write_text("\n".join(lines) + "\n")
 
 

@@ -86,7 +86,7 @@ def test_both_solvers_integrate_the_same_bonds_and_break_them_by_force_limits_on
         # limits break bonds (matched mode turns separation breakage off).
         assert breaks[solver]["logged_by_last_sample"] == breaks[solver]["from_bonds_intact"] > 0
         assert set(breaks[solver]["by_criterion"]) <= {"sigma", "tau", "sigma+tau"}
-    # Measured: 1,709 against 1,588 broken of 4,613 (seed 1); 2,087/2,016 and 1,814/1,742 (seeds 2, 3).
+    # Measured: 1,709 against 1,588 broken of 4,613 (seed 1); 2,087/2,016 and 1,814/1,743 (seeds 2, 3).
     a, b = (breaks[s]["logged"] for s in cmp.SOLVERS)
     assert abs(b - a) <= 0.15 * a
 

@@ -18,7 +18,7 @@ from tomatodem.solvers.liggghts import profile
 from tomatodem.solvers.liggghts.bondfile import write_bond_file
 from tomatodem.solvers.liggghts.lattice import write_lattice_deck
 from tomatodem.solvers.liggghts.twobody import CONTACT, read_thermo, run_two_particle, write_deck
-from tomatodem.solvers.render import num
+from tomatodem.solvers.render import num, num_column
 
 pytestmark = pytest.mark.solver
 
@@ -217,6 +217,17 @@ def test_num_writes_exact_numbers_and_refuses_everything_else():
     for bad in (float("nan"), float("inf"), "1.0", "1; shell rm -rf /", True, None, [1.0]):
         with pytest.raises((TypeError, ValueError)):
             num(bad)
+
+
+def test_num_column_writes_what_num_writes_and_refuses_the_same():
+    rng = np.random.default_rng(3)
+    reals = np.concatenate([rng.normal(0, 1, 500) * 10.0 ** rng.integers(-300, 300, 500), [0.0, -0.0, 0.1, math.pi]])
+    ints = rng.integers(-2**40, 2**40, 500)
+    assert num_column(reals) == [num(float(x)) for x in reals]
+    assert num_column(ints) == [num(int(x)) for x in ints]
+    for bad in (np.array([1.0, np.nan]), np.array([np.inf]), np.array([True, False]), np.array(["1.0"])):
+        with pytest.raises((TypeError, ValueError)):
+            num_column(bad)
 
 
 def test_bond_file_round_trip_and_refusals(tmp_path):

@@ -138,8 +138,8 @@ def bracketing_step(points, responses, target: float) -> np.ndarray | None:
     between the closest run below it and the closest above, where the line through their two
     responses meets the target (regula falsi on the real model). The surface's gradient is a fit
     to scattered runs; two real runs that bracket the target are better evidence of where it is
-    (measured on the epsd2 quick campaign: a Newton step from a run 7.1 % high along the surface's
-    gradient gave 7.3 % high, while the line between that run and one 12.3 % low crosses the target).
+    (measured on the epsd2 quick campaign: from a run 7.1 % high and one 12.3 % low, a Newton step
+    along the surface's gradient gave 7.3 % high, the point on the line between them 0.09 %).
     None while every run is on one side."""
     f = np.asarray(responses, float)
     below, above = np.flatnonzero(f < target), np.flatnonzero(f > target)

@@ -82,9 +82,9 @@ def test_both_solvers_integrate_the_same_bonds_and_break_them_by_force_limits_on
     result, _ = matched
     breaks = result["breaks"]
     for solver in cmp.SOLVERS:
-        # The event log and the bonds_intact history agree up to its last sample, and only the force
-        # limits break bonds (matched mode turns separation breakage off).
-        assert breaks[solver]["logged_by_last_sample"] == breaks[solver]["from_bonds_intact"] > 0
+        # The event log and the bonds_intact history agree (the history samples the last step), and
+        # only the force limits break bonds (matched mode turns separation breakage off).
+        assert breaks[solver]["logged"] == breaks[solver]["from_bonds_intact"] > 0
         assert set(breaks[solver]["by_criterion"]) <= {"sigma", "tau", "sigma+tau"}
     # Measured: 1,709 against 1,588 broken of 4,613 (seed 1); 2,087/2,016 and 1,814/1,743 (seeds 2, 3).
     a, b = (breaks[s]["logged"] for s in cmp.SOLVERS)

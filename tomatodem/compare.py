@@ -252,18 +252,13 @@ def cost(store_row: dict, meta: dict) -> dict:
     return out
 
 
-def breaks_summary(events: pd.DataFrame, history: pd.DataFrame, type_names, meta: dict) -> dict:
+def breaks_summary(events: pd.DataFrame, history: pd.DataFrame, type_names) -> dict:
     """Final counts per type and per criterion, and the history's own count (bonds_intact) to
-    check the event log against: ``logged_by_last_sample`` counts the logged breaks up to the
-    history's last sample, the ones bonds_intact can see (the last few steps of a run may
-    come after that sample and break bonds too)."""
+    check the event log against (the history samples the run's last step: ``rig.build_rig``)."""
     intact = history["bonds_intact"].to_numpy()
-    per_step = meta["dt_s"] * meta["blade_velocity_m_s"] / meta["test_speed_m_s"]
-    last_step = round(float(history["time_s"].iloc[-1]) / per_step)
     return {"by_type": {name: int((events["type"] == k).sum()) for k, name in enumerate(type_names)},
             "by_criterion": {str(c): int(n) for c, n in events["criterion"].value_counts().sort_index().items()},
-            "logged": int(len(events)), "logged_by_last_sample": int((events["step"] <= last_step).sum()),
-            "from_bonds_intact": int(intact[0] - intact[-1])}
+            "logged": int(len(events)), "from_bonds_intact": int(intact[0] - intact[-1])}
 
 
 def compare(histories: dict, events: dict, metas: dict, store_rows: dict, case) -> dict:
@@ -280,7 +275,7 @@ def compare(histories: dict, events: dict, metas: dict, store_rows: dict, case) 
         "differences": feature_differences(feats[ref], feats[oth]),
         "rmse": {"whole_curve": curve_rmse(histories[ref], histories[oth]),
                  "cut_phase": curve_rmse(histories[ref], histories[oth], end_m=end)},
-        "breaks": {s: breaks_summary(events[s], histories[s], names, metas[s]) for s in SOLVERS},
+        "breaks": {s: breaks_summary(events[s], histories[s], names) for s in SOLVERS},
         "breaks_over_time": {s: breaks_over_time(events[s], metas[s], names, grid) for s in SOLVERS},
         "cost": {s: cost(store_rows[s], metas[s]) for s in SOLVERS},
     }

@@ -104,8 +104,7 @@ def write_report(out: Path, case, mode: str, overrides, specimen, results, repor
               "| bond type | " + " | ".join(cmp.SOLVERS) + " |", "| --- | --- | --- |"]
     for name in case.bond_type_names:
         lines.append(f"| {name} | " + " | ".join(str(report["breaks"][s]["by_type"][name]) for s in cmp.SOLVERS) + " |")
-    for key, label in (("logged", "all (break log)"), ("logged_by_last_sample", "break log to the last history sample"),
-                       ("from_bonds_intact", "all (bonds_intact history)")):
+    for key, label in (("logged", "all (break log)"), ("from_bonds_intact", "all (bonds_intact history)")):
         lines.append(f"| {label} | " + " | ".join(str(report["breaks"][s][key]) for s in cmp.SOLVERS) + " |")
     lines.append("| by criterion | " + " | ".join(
         ", ".join(f"{c} {n}" for c, n in report["breaks"][s]["by_criterion"].items()) or "–" for s in cmp.SOLVERS) + " |")

@@ -98,12 +98,12 @@ def test_an_undeclared_effect_is_named_sized_and_removed(bench, effect, value):
 
 
 def test_a_physical_effect_is_recalibrated_towards_the_true_stiffness(bench, tmp_path):
-    # A case calibrated without the damping the stem has: its bonds 0.8 times too soft. The
+    # A case calibrated without the damping the stem has: its bonds 0.7 times too soft. The
     # diagnosis adds damping (over-sized, it makes up for the soft bonds), then the stiffness
-    # search restores the first peak and moves the bonds back towards the truth's 1 / 0.8.
+    # search restores the first peak and moves the bonds back towards the truth's 1 / 0.7.
     truth = load_case(TINY_CASE)
     soft = tmp_path / "soft.toml"
-    soft.write_text(stiffness_scaled(truth, 0.8).to_toml())
+    soft.write_text(stiffness_scaled(truth, 0.7).to_toml())
     data = synth(bench, "bond_damping", ["bond_damping=0.75"], seed=11)
     s = diagnose(bench, data, "soft", candidates=("compliance", "trigger_offset", "bond_damping"),
                  case=soft, extra=("--recalibrate-on", "first_peak_force_N"))
@@ -111,14 +111,14 @@ def test_a_physical_effect_is_recalibrated_towards_the_true_stiffness(bench, tmp
     r = s["recalibration"]
     assert r["response"] == "first_peak_force_N"
     assert r["target"] == pytest.approx(s["features"][0]["measured"]) and s["features"][0]["feature"] == r["response"]
-    assert 1.0 < r["stiffness_factor"] <= 1.0 / 0.8 * 1.1
+    assert 1.0 < r["stiffness_factor"] <= 1.0 / 0.7 * 1.1
     assert r["abs_error_after"] < 0.5 * r["abs_error_before"]
     # ... and the curve as a whole is fitted better, so the recalibrated model is the one written
     assert r["adopted"] and r["headline_error_after"] < r["headline_error_before"]
     diagnosed = load_case(s["files"]["diagnosed_case"])
     for pair in truth.bond_type_names:
         for key in ("kn_N_m3", "ks_N_m3"):
-            assert getattr(diagnosed.bonds[pair], key) == pytest.approx(0.8 * r["stiffness_factor"] * getattr(truth.bonds[pair], key))
+            assert getattr(diagnosed.bonds[pair], key) == pytest.approx(0.7 * r["stiffness_factor"] * getattr(truth.bonds[pair], key))
     assert diagnosed.effects["bond_damping"].to_dict() == {"damping_ratio": s["winner"]["value_all_data"]}
     assert "adopted" in Path(s["files"]["report"]).read_text()
 
@@ -161,14 +161,13 @@ def test_synth_is_seeded_and_refuses_unknown_effects(bench):
 
 
 def test_a_candidate_whose_runs_fail_is_left_out_with_the_reason(bench, tmp_path):
-    # Damped bonds at the calibrated stiffness (x37 Table 1) lose atoms within the first steps
-    # (README, "What the diagnosis says"): on a 3 mm stem that costs seconds.
-    calibrated = Path(__file__).resolve().parent.parent / "docs" / "examples" / "quick-campaign-liggghts" / "optimised.toml"
-    small = load_case(calibrated).with_values({"fidelity.segment_length_m": 3e-3, "fidelity.speedup": 1000.0})
-    case = tmp_path / "calibrated-small.toml"
-    case.write_text(small.to_toml())
+    # Debian's LIGGGHTS aborts on the rounded edge of a blunt (150 degree) blade below about
+    # 0.2 mm of radius (measured: 50 and 100 um abort, 225 and 400 um run; the case's 50 um floor
+    # was measured on the 30 degree blade), so blade_edge's grid of 3 loses its first run.
+    blunt = tmp_path / "blunt.toml"
+    blunt.write_text(load_case(TINY_CASE).with_values({"blade.edge_angle_deg": 150.0}).to_toml())
     peaks = Path(__file__).resolve().parent.parent / "reference" / "measured" / "fig9_physical_peaks.csv"
-    s = diagnose(bench, peaks, "failing", candidates=("bond_damping",), case=case, extra=("--grid-points", 3))
-    assert "bond_damping" in s["skipped"]
-    assert "runs failed" in s["skipped"]["bond_damping"] and "damping_ratio" in s["skipped"]["bond_damping"]
+    s = diagnose(bench, peaks, "failing", candidates=("blade_edge",), case=blunt, extra=("--grid-points", 3))
+    assert "blade_edge" in s["skipped"]
+    assert "1 of its 3 runs failed" in s["skipped"]["blade_edge"] and "edge_radius_m = 5e-05" in s["skipped"]["blade_edge"]
     assert s["winner"] is None and not s["ranking"]

@@ -54,6 +54,10 @@ BAD = [
     ("unknown-section", "solver", {"name": "liggghts"}, "solver", "unknown section"),
     ("unknown-bond-type", "bonds.pith_epidermis", {"kn_N_m3": 1.0}, "bonds.pith_epidermis", "unknown bond type"),
     ("unknown-rolling-model", "contact.rolling_model", "epsd", "contact.rolling_model", "one of 'epsd2', 'cdt'"),
+    ("unknown-contact-law", "contact.law", "hooke", "contact.law", "one of 'hertz_mindlin', 'linear'"),
+    ("newline-in-contact-law", "contact.law", "linear\nshell touch pwned", "contact.law", "one of"),
+    # The paper's restitution 0.41: the linear law has no dashpot in either solver.
+    ("linear-law-with-damping", "contact.law", "linear", "contact.stem_stem.restitution", "expected 1 with contact.law = 'linear'"),
     ("newline-in-choice", "bonds.criterion", "stress\nshell rm -rf /", "bonds.criterion", "one of"),
     ("deck-command-in-name", "meta.name", "x\nshell touch pwned", "meta.name", "text matching"),
     ("python-in-description", "meta.description", "x\n__import__('os').system('id')", "meta.description", "single-line"),
@@ -119,3 +123,12 @@ def test_with_values_refuses_unknown_paths_and_bad_values():
         case.with_values({"bonds.xylem_xylem.kn": 1.0})
     with pytest.raises(ValueError, match="bonds.xylem_xylem.kn_N_m3"):
         case.with_values({"bonds.xylem_xylem.kn_N_m3": -1.0})
+
+
+def test_the_linear_law_refuses_rolling_friction_it_would_not_apply():
+    undamped = {"contact.law": "linear", "contact.stem_stem.restitution": 1.0, "contact.stem_steel.restitution": 1.0}
+    with pytest.raises(ValueError, match="contact.stem_stem.rolling_friction: expected 0 with contact.law = 'linear'"):
+        load_case("paper-enhanced").with_values(undamped)
+    case = load_case("paper-enhanced").with_values({**undamped, "contact.stem_stem.rolling_friction": 0.0,
+                                                    "contact.stem_steel.rolling_friction": 0.0})
+    assert case.contact.law == "linear"

@@ -10,6 +10,7 @@ import pytest
 from tomatodem import compare as cmp
 from tomatodem.case import load_case
 from tomatodem.errors import CaseError
+from tomatodem.linear_contact import pair_stiffness
 from tomatodem.solvers import backend
 from tomatodem.specimen import build_specimen
 
@@ -107,6 +108,54 @@ def test_the_matched_overrides_reach_both_decks(tmp_path):
     assert "en=MatchMaker(matches=((stem, stem, 1), (stem, steel, 1)))" in py
     # Rolling "off" is not 0: YADE's Mindlin law leaves the rolling spring uncapped at eta = 0.
     assert cmp.ROLLING_OFF > 0
+
+
+def test_matched_linear_gives_both_decks_the_linear_law(tmp_path):
+    matched, overrides = cmp.mode_case(load_case("paper-enhanced"), "matched-linear")
+    assert [f for f, _, _ in overrides] == [f for f, _, _ in cmp.MATCHED_LINEAR]
+    for field, value, _ in overrides:
+        assert matched.get(field) == value
+    specimen = build_specimen(matched, 2e-3)
+    decks = {}
+    for solver, name in (("liggghts", "deck.lmp"), ("yade", "script.py")):
+        template, _ = backend(solver)
+        template.write(matched, specimen, tmp_path / solver)
+        decks[solver] = (tmp_path / solver / name).read_text()
+    lmp = decks["liggghts"]
+    assert "criterion force" in lmp and "damping 0" in lmp
+    # LIGGGHTS's springs are YADE's rule per type pair, undamped, with no rolling model; the container
+    # walls (which YADE lacks) stay Hertz.
+    laws = [line for line in lmp.splitlines() if line.startswith(("pair_style", "fix walls"))]
+    assert len(laws) == 2 and all("model hooke/stiffness tangential history" in line for line in laws)
+    assert "rolling_friction" not in lmp and "coefficientRollingFriction" not in lmp
+    kn, kt = pair_stiffness(matched, specimen)
+    for key, matrix in (("kn", kn), ("kt", kt)):
+        values = re.search(rf"property/global {key} peratomtypepair 4 (.*)", lmp).group(1).split()
+        assert np.allclose([float(v) for v in values], matrix.ravel(), rtol=1e-15)
+    for key in ("gamman", "gammat"):
+        assert set(re.search(rf"property/global {key} peratomtypepair 4 (.*)", lmp).group(1).split()) == {"0"}
+    py = decks["yade"]
+    assert "STRESS_CRITERION = bool(0)" in py
+    assert "contact = Ip2_FrictMat_FrictMat_FrictPhys(" in py and "contact_law = Law2_ScGeom_FrictPhys_CundallStrack()" in py
+    assert "MindlinPhys" not in py
+
+
+def test_linear_stiffness_is_yades_frictphys_rule_on_every_type_pair():
+    case, _ = cmp.mode_case(load_case("paper-enhanced"), "matched-linear")
+    specimen = build_specimen(case, 2e-3)
+    kn, ks = pair_stiffness(case, specimen)
+    e = 2.0 * case.material.shear_modulus_Pa * (1.0 + case.material.poisson_ratio)
+    e_steel = 2.0 * case.steel.shear_modulus_Pa * (1.0 + case.steel.poisson_ratio)
+    r = [case.get(f"layers.{n}.particle_diameter_m") / 2 for n in case.layer_names]
+    nu, nu_steel = case.material.poisson_ratio, case.steel.poisson_ratio
+    assert kn[0, 1] == pytest.approx(2 * e * r[0] * e * r[1] / (e * r[0] + e * r[1]), rel=1e-14)
+    assert ks[0, 1] == pytest.approx(nu * kn[0, 1], rel=1e-14)   # one poisson ratio on both sides
+    # On steel YADE's facet stands in as a sphere of 2 r (hertzian=False, the case's default).
+    assert not case.fidelity.yade_facet_hertzian
+    a, b = e * r[2], e_steel * 2 * r[2]
+    assert kn[2, 3] == kn[3, 2] == pytest.approx(2 * a * b / (a + b), rel=1e-14)
+    assert ks[2, 3] == pytest.approx(2 * nu * a * nu_steel * b / (nu * a + nu_steel * b), rel=1e-14)
+    assert np.all(kn == kn.T) and kn[3, 3] == 0.0
 
 
 def test_every_difference_names_both_solvers_and_whether_matched_mode_removes_it():

@@ -26,7 +26,7 @@ from .errors import CaseError
 from .features import FEATURE_UNITS, features
 
 SOLVERS = ("liggghts", "yade")   # the first is the reference of every difference
-MODES = ("matched", "native")
+MODES = ("matched", "matched-linear", "native")
 
 # Rolling friction "off" for both solvers. Not 0: YADE's Mindlin law caps its rolling spring at
 # eta * R_mean * F_n only when that cap is > 0, so eta = 0 leaves an *unlimited* elastic rolling
@@ -68,6 +68,31 @@ MATCHED = (
      "(ratio 0.313 at e = 0.41); e = 1 is the only value where both are the same (no damping)"),
     ("contact.stem_steel.restitution", 1.0, "as above (ratio 0.191 against 0.225 at e = 0.51)"),
 )
+
+# matched-linear: MATCHED with the contact law both solvers express exactly, for finding what else
+# differs. Not matched mode's law since it did not bring the solvers closer (docs/compare.md: cut-peak
+# force -10.9/+25.3/+27.1 % on the test's stem, against -5.0/-5.7/+7.9 % with Hertz-Mindlin).
+LINEAR_LAW = (
+    ("contact.law", "linear",
+     "Hertz-Mindlin's tangential spring k_t = 8 G* sqrt(R* delta) is total in LIGGGHTS (k_t(delta now) times the "
+     "accumulated displacement) and incremental in YADE (k_t(delta) du added each step): measured on two spheres "
+     "pressed while sheared, YADE's tangential force is 0.668 of LIGGGHTS's (2/3 in closed form), the normal "
+     "forces equal to 1e-6. The linear law's k_s is constant over a contact, so total and incremental are the "
+     "same force (same test: within 0.3 %); k_n, k_s are YADE's FrictPhys rule, which LIGGGHTS's hooke/stiffness "
+     "gets per type pair, the blade and anvil included"),
+    ("contact.stem_stem.restitution", 1.0,
+     "the linear law is undamped in both solvers (YADE's CundallStrack law has no dashpot, LIGGGHTS's gamma_n "
+     "and gamma_t are 0); the case must say so (validation)"),
+    ("contact.stem_steel.restitution", 1.0, "as above"),
+    ("contact.stem_stem.rolling_friction", 0.0,
+     "the linear law has no rolling resistance in either solver (YADE's CundallStrack law none, LIGGGHTS's pair "
+     "style and mesh walls get no rolling_friction model); the case must say so (validation)"),
+    ("contact.stem_steel.rolling_friction", 0.0, "as above"),
+)
+# The facet radius and the rolling model are left as the case has them: LIGGGHTS's stem-steel k_n takes the
+# facet's reference radius either way, and the linear law has no rolling spring.
+MATCHED_LINEAR = tuple(row for row in MATCHED if row[0] not in {f for f, _, _ in LINEAR_LAW}
+                       | {"fidelity.yade_facet_hertzian", "contact.rolling_model"}) + LINEAR_LAW
 
 # Every model-form difference between the two decks (templates/liggghts/shear.lmp.j2 with
 # fix tomatodem/bond, templates/yade/shear.py.j2 with bonds.py.j2). ``matched``: whether the
@@ -120,17 +145,29 @@ MODEL_DIFFERENCES = (
      "liggghts": "total form: accumulated tangential displacement, projected onto the tangent plane each step, "
                  "times the current k_t = 8 G* sqrt(R* delta)",
      "yade": "incremental: k_s(delta) times each step's displacement added to a stored force that turns with "
-             "the contact",
+             "the contact. Two spheres pressed while sheared (delta and s growing together): YADE's tangential "
+             "force 0.668 of LIGGGHTS's, closed forms 2/3. Mode matched-linear removes it: contact.law = linear, "
+             "YADE's FrictPhys + CundallStrack and LIGGGHTS's hooke/stiffness with the same k_n, k_t per type pair "
+             "(tomatodem/linear_contact.py), constant k_s, so one force (within 0.3 % on the same test)",
      "matched": False},
     {"aspect": "tangential contact damping",
      "liggghts": "same ratio as normal, on 8 G* sqrt(R* delta); elastic + damping force capped at mu F_n together",
      "yade": "betas = betan; dropped while the contact slides",
      "matched": True},
-    {"aspect": "sphere-wall (blade, anvil) Hertz radius",
+    {"aspect": "sphere-wall (blade, anvil) contact radius",
      "liggghts": "R* = r (mesh wall as a flat surface)",
      "yade": "Ig2_Facet_Sphere_ScGeom: R* = 2r/3, so the blade/anvil contact is 18 % softer "
-             "(kno 0.816 x; measured on YADE 2023.02a); R* = r with fidelity.yade_facet_hertzian (hertzian=True)",
+             "(kno 0.816 x; measured on YADE 2023.02a); R* = r with fidelity.yade_facet_hertzian (hertzian=True). "
+             "Linear law: the facet's reference radius (2 r, or 1e8 r hertzian) enters k_n, LIGGGHTS's stem-steel "
+             "k_n included",
      "matched": True},
+    {"aspect": "contacts of a sphere with a triangulated wall",
+     "liggghts": "mesh wall: the edges between coplanar triangles are inactive, one contact per face (read "
+                 "from the mesh code, not measured)",
+     "yade": "one interaction per facet touched: within sqrt(2 r delta) of an internal edge of a flat face (the "
+             "blade's 2 mm strips, cut on the diagonal) a sphere meets two facets, face and edge, at nearly the "
+             "same overlap (read from Ig2_Facet_Sphere_ScGeom, not measured)",
+     "matched": False},
     {"aspect": "rolling friction model",
      "liggghts": "contact.rolling_model: epsd2 (default), an elastic spring k_t R*^2 capped at mu_r R* F_n, "
                  "no dashpot; cdt, a constant torque mu_r R* F_n against the relative spin; R* = r1 r2/(r1+r2) "
@@ -159,8 +196,9 @@ def mode_case(case, mode: str):
     """(the case the mode runs, [(field, value, why), ...] the overrides it applied)."""
     if mode == "native":
         return case, []
-    if mode == "matched":
-        return case.with_values({field: value for field, value, _ in MATCHED}), list(MATCHED)
+    for name, rows in (("matched", MATCHED), ("matched-linear", MATCHED_LINEAR)):
+        if mode == name:
+            return case.with_values({field: value for field, value, _ in rows}), list(rows)
     raise CaseError("mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
 
 

@@ -5,12 +5,17 @@ Two limits, the smaller wins, times the case's safety factor:
   dt_R = pi r sqrt(rho / G) / (0.1631 nu + 0.8766)  (standard DEM practice);
 - bond springs: for every bond, sqrt(m / k) for its axial and shear springs and
   sqrt(I / k_rot) for its twisting and bending springs, with the lighter particle's mass m
-  and moment of inertia I = 0.4 m r^2.
+  and moment of inertia I = 0.4 m r^2;
+- with contact.law = "linear", the contact springs too: sqrt(m / k_n) for every pair of particle
+  types and for each type on steel (``linear_contact.contact_spring_step``); the Rayleigh step is
+  Hertz's own limit.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from .linear_contact import contact_spring_step
 
 
 def rayleigh_step(radius_m: float, density_kg_m3: float, shear_modulus_Pa: float, poisson_ratio: float) -> float:
@@ -46,10 +51,8 @@ def time_step(case, specimen) -> dict:
     dt_b = bond_spring_step(specimen.radii[i], specimen.radii[j], specimen.bond_kn, specimen.bond_ks,
                             specimen.bond_radius, mat.density_kg_m3)
     safety = case.fidelity.timestep_safety
-    return {
-        "dt_s": safety * min(dt_r, dt_b),
-        "rayleigh_s": dt_r,
-        "bond_spring_s": dt_b,
-        "safety": safety,
-        "limited_by": "rayleigh" if dt_r <= dt_b else "bond_spring",
-    }
+    limits = {"rayleigh": dt_r, "bond_spring": dt_b}
+    if case.contact.law == "linear":
+        limits["contact_spring"] = contact_spring_step(case, specimen)
+    return {"dt_s": safety * min(limits.values()), **{f"{name}_s": value for name, value in limits.items()},
+            "safety": safety, "limited_by": min(limits, key=limits.get)}

@@ -150,6 +150,12 @@ SCHEMA: dict[str, dict] = {
     "material": _material("stem tissue"),
     "steel": _material("blade and anvil steel"),
     "contact": {
+        "law": Choice(("hertz_mindlin", "linear"), "contact law of unbonded pairs and of particles on the blade and "
+                      "anvil. hertz_mindlin: the paper's (EDEM's); linear: YADE's FrictPhys springs, k_n = "
+                      "2 E_a R_a E_b R_b / (E_a R_a + E_b R_b) and k_s the same with E nu for E, constant over a "
+                      "contact, undamped and without rolling resistance, which LIGGGHTS (hooke/stiffness) and YADE "
+                      "(Law2_ScGeom_FrictPhys_CundallStrack) both express exactly; needs restitution 1 and rolling "
+                      "friction 0"),
         "rolling_model": Choice(("epsd2", "cdt"), "LIGGGHTS's rolling resistance. epsd2: an elastic-plastic "
                                 "rolling spring capped at the rolling friction torque, as YADE's Mindlin law; cdt: "
                                 "a constant torque against the relative spin (EDEM's standard model), which "

@@ -146,6 +146,15 @@ def validate(doc: dict) -> dict:
 
 
 def _cross_checks(case: dict) -> None:
+    if case["contact"]["law"] == "linear":
+        # Neither solver's linear law has a dashpot or a rolling spring: a value that no solver
+        # would apply is refused, not ignored.
+        for pair in ("stem_stem", "stem_steel"):
+            for key, needed in (("restitution", 1.0), ("rolling_friction", 0.0)):
+                value = case["contact"][pair][key]
+                if value != needed:
+                    raise CaseError(f"contact.{pair}.{key}", f"expected {needed:g} with contact.law = 'linear' "
+                                                             f"(undamped, no rolling resistance), got {value:g}")
     largest = max(layer["particle_diameter_m"] for layer in case["layers"].values())
     if case["stem"]["length_m"] < largest:
         raise CaseError("stem.length_m", f"expected at least the largest particle diameter {largest:g} m, got {case['stem']['length_m']:g}")

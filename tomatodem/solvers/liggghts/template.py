@@ -15,6 +15,7 @@ import pandas as pd
 
 from ... import history as hist
 from ...errors import SolverError
+from ...linear_contact import pair_stiffness
 from ...rig import BOX_MARGIN_M, build_rig, write_stl
 from ...timestep import time_step
 from ..base import History
@@ -81,6 +82,8 @@ class LiggghtsTemplate:
         files += ["blade.stl", "anvil.stl"]
         e_stem = youngs_modulus(mat.shear_modulus_Pa, mat.poisson_ratio)
         e_steel = youngs_modulus(steel.shear_modulus_Pa, steel.poisson_ratio)
+        linear = case.contact.law == "linear"
+        kn, kt = pair_stiffness(case, specimen) if linear else (np.zeros(0), np.zeros(0))
         deck = render(
             "liggghts/shear.lmp.j2",
             n_stem_types=n_stem, steel_type=n_stem + 1, n_types=n_stem + 1,
@@ -91,6 +94,7 @@ class LiggghtsTemplate:
             rolling=pair_matrix(n_stem, contact.stem_stem.rolling_friction, contact.stem_steel.rolling_friction),
             # A validated Choice, never the user's string as such.
             rolling_model={"epsd2": "epsd2", "cdt": "cdt"}[contact.rolling_model],
+            linear=linear, kn=kn.ravel().tolist(), kt=kt.ravel().tolist(),
             skin=float(specimen.radii.min()),
             dt=step["dt_s"], blade_velocity=rig.blade_velocity_m_s,
             bonded=bonded, criterion=case.bonds.criterion, damping=case.bonds.damping_ratio,

@@ -16,6 +16,7 @@ import pandas as pd
 
 from ... import history as hist
 from ...errors import CaseError
+from ...linear_contact import stiffness
 from ...rig import build_rig
 from ...timestep import time_step
 from ..base import History
@@ -63,7 +64,8 @@ class YadeTemplate:
     def write(self, case, specimen, directory: Path, bonded: bool = True) -> list[str]:
         if case.bonds.damping_ratio:
             raise CaseError("bonds.damping_ratio", "YADE's CohFrict law has no viscous bond damping; use 0 with --solver yade")
-        if case.contact.rolling_model != "epsd2":
+        linear = case.contact.law == "linear"
+        if case.contact.rolling_model != "epsd2" and not linear:
             raise CaseError("contact.rolling_model", "YADE's Mindlin law resists rolling with an elastic-plastic "
                                                      "spring only; use \"epsd2\" with --solver yade")
         directory = Path(directory)
@@ -83,7 +85,9 @@ class YadeTemplate:
         write_bond_table(directory / "bonds.npy", bond_table(
             pairs, ra + rb, specimen.bond_type[keep], specimen.bond_kn[keep], specimen.bond_ks[keep],
             specimen.bond_sigma[keep], specimen.bond_tau[keep], specimen.bond_radius[keep],
-            contact_kn_N_m=bonded_contact_stiffness(ra, rb, e_stem, mat.poisson_ratio),
+            # Under the linear law an overlapping bonded pair gets the law's own spring.
+            contact_kn_N_m=(stiffness(e_stem, mat.poisson_ratio, ra, e_stem, mat.poisson_ratio, rb)[0] if linear
+                            else bonded_contact_stiffness(ra, rb, e_stem, mat.poisson_ratio)),
             parting_distance_m=case.bonds.contact_radius_factor * (ra + rb) if case.bonds.break_on_separation else 0.0))
         np.save(directory / "blade.npy", np.ascontiguousarray(rig.blade, dtype="<f8"), allow_pickle=False)
         np.save(directory / "anvil.npy", np.ascontiguousarray(rig.anvil, dtype="<f8"), allow_pickle=False)
@@ -96,6 +100,7 @@ class YadeTemplate:
             check_every=case.fidelity.yade_check_interval,
             bonded_contact=int(case.bonds.contact_while_bonded),
             facet_hertzian=int(case.fidelity.yade_facet_hertzian),
+            linear=linear,
             dt=step["dt_s"], n_steps=rig.n_steps, output_every=rig.output_every,
             blade_velocity=rig.blade_velocity_m_s,
             stem={"young": e_stem, "poisson": mat.poisson_ratio, "density": mat.density_kg_m3,

@@ -64,7 +64,9 @@ def relative(result, feature):
     "measured on this stem with bonded pairs bond-only in both solvers and YADE's facet radius matched (seeds 1, 2, "
     "3): YADE - LIGGGHTS cut-peak force -5.0, -5.7, +7.9 % and displacement -3.6, -6.7, +61 % (seed 3: YADE's "
     "largest force is a second peak at 1.58 mm; its first peak is +1.1 % and -3.8 %). Was -14.5/-13.3/-9.9 % in "
-    "force with the bonded-overlap contact; what is left is not a case field (docs/compare.md)"))
+    "force with the bonded-overlap contact. Not the Hertz-Mindlin tangential spring's form: with the linear law "
+    "both solvers express exactly (--mode matched-linear) the force differs by -10.9, +25.3, +27.1 % "
+    "(docs/compare.md)"))
 def test_matched_peak_force_and_displacement_agree_within_5_percent(matched):
     result, _ = matched
     assert abs(relative(result, "cut_peak_force_N")) <= TOLERANCE_PCT

@@ -162,11 +162,12 @@ MODEL_DIFFERENCES = (
              "k_n included",
      "matched": True},
     {"aspect": "contacts of a sphere with a triangulated wall",
-     "liggghts": "mesh wall: the edges between coplanar triangles are inactive, one contact per face (read "
-                 "from the mesh code, not measured)",
-     "yade": "one interaction per facet touched: within sqrt(2 r delta) of an internal edge of a flat face (the "
-             "blade's 2 mm strips, cut on the diagonal) a sphere meets two facets, face and edge, at nearly the "
-             "same overlap (read from Ig2_Facet_Sphere_ScGeom, not measured)",
+     "liggghts": "a shared edge is active for one of its two triangles only (neither if coplanar), corners "
+                 "likewise: one contact per edge or vertex (read from the surface mesh code)",
+     "yade": "one interaction per facet touched, so a sphere on the blade's cutting edge or a vertex meets it "
+             "once per facet at the same overlap: measured on the test's stem (matched, seed 1), 2.5 facet "
+             "interactions per particle on the blade, the second as strong as the first (median ratio 1.000), "
+             "99.8 % of the blade force through such particles",
      "matched": False},
     {"aspect": "rolling friction model",
      "liggghts": "contact.rolling_model: epsd2 (default), an elastic spring k_t R*^2 capped at mu_r R* F_n, "

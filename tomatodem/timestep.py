@@ -5,18 +5,21 @@ Two limits, the smaller wins, times the case's safety factor:
   dt_R = pi r sqrt(rho / G) / (0.1631 nu + 0.8766)  (standard DEM practice);
 - bond springs: for every bond, sqrt(m / k) for its axial and shear springs and
   sqrt(I / k_rot) for its twisting and bending springs, with the lighter particle's mass m
-  and moment of inertia I = 0.4 m r^2.
+  and moment of inertia I = 0.4 m r^2, times the damping factor below when bonds are damped;
+- with contact.law = "linear", the contact springs too: sqrt(m / k_n) for every pair of particle
+  types and for each type on steel (``linear_contact.contact_spring_step``); the Rayleigh step is
+  Hertz's own limit.
 
 Bond damping shortens the stable step. Explicit velocity Verlet with the damping force taken at
 the half-step velocity (what the LIGGGHTS fix does) is stable for a mode of angular frequency w and
 damping ratio z while (w dt)^2 + 4 z w dt < 4, i.e. dt < (2/w)(sqrt(1+z^2) - z). The bond
 damping ratio is set per bond and per spring against the pair's own frequency, but a particle
 held by several bonds, and turned as well as pushed by them, has modes several times faster than
-one bond's, and their damping ratio is higher in the same proportion (the damping matrix follows
-the stiffness matrix). So the factor is taken from the whole bond network's stiffness and damping
-matrices: their largest eigenvalues per unit mass, lambda_K and lambda_C, give the fastest mode
-w = sqrt(lambda_K) and its damping ratio z* = lambda_C / (2 w). Undamped runs skip this and keep
-their step.
+one bond's, and their damping ratio is higher in the same proportion (each dashpot follows its
+spring). So the factor comes from the whole bond network: with its mass-normalised stiffness and
+damping matrices K and C, the damped step is where lambda_max(dt^2 K + 2 dt C) reaches 4 (the
+condition above for every mode they share), over the undamped 2 / sqrt(lambda_max(K)).
+Undamped runs skip this and keep their step.
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ import math
 import numpy as np
 import scipy.sparse as sparse
 from scipy.sparse.linalg import eigsh
+
+from .linear_contact import contact_spring_step
 
 
 def rayleigh_step(radius_m: float, density_kg_m3: float, shear_modulus_Pa: float, poisson_ratio: float) -> float:
@@ -162,13 +167,11 @@ def time_step(case, specimen) -> dict:
         unit = 10.0 ** (math.floor(math.log10(factor)) - 2)
         factor = math.floor(factor / unit) * unit
         dt_b *= factor
-    step = {
-        "dt_s": safety * min(dt_r, dt_b),
-        "rayleigh_s": dt_r,
-        "bond_spring_s": dt_b,
-        "safety": safety,
-        "limited_by": "rayleigh" if dt_r <= dt_b else "bond_spring",
-    }
+    limits = {"rayleigh": dt_r, "bond_spring": dt_b}
+    if case.contact.law == "linear":
+        limits["contact_spring"] = contact_spring_step(case, specimen)
+    step = {"dt_s": safety * min(limits.values()), **{f"{name}_s": value for name, value in limits.items()},
+            "safety": safety, "limited_by": min(limits, key=limits.get)}
     if factor != 1.0:   # undamped runs keep their metadata as it was
         step["bond_damping_factor"] = factor
     return step

@@ -86,17 +86,23 @@ def test_modes_and_a_bad_mode():
         cmp.mode_case(case, "exact")
 
 
-def test_the_matched_overrides_reach_both_decks(tmp_path):
-    matched, overrides = cmp.mode_case(load_case("paper-enhanced"), "matched")
-    assert {f for f, _, _ in overrides} == {f for f, _, _ in cmp.MATCHED}
+def mode_decks(folder, mode, table):
+    """The paper case in ``mode`` on a 2 mm stem, both decks written; checks the overrides took."""
+    matched, overrides = cmp.mode_case(load_case("paper-enhanced"), mode)
+    assert [f for f, _, _ in overrides] == [f for f, _, _ in table]
     for field, value, _ in overrides:
         assert matched.get(field) == value
     specimen = build_specimen(matched, 2e-3)
     decks = {}
     for solver, name in (("liggghts", "deck.lmp"), ("yade", "script.py")):
         template, _ = backend(solver)
-        template.write(matched, specimen, tmp_path / solver)   # YADE refuses what it cannot run
-        decks[solver] = (tmp_path / solver / name).read_text()
+        template.write(matched, specimen, folder / solver)   # YADE refuses what it cannot run
+        decks[solver] = (folder / solver / name).read_text()
+    return matched, specimen, decks
+
+
+def test_the_matched_overrides_reach_both_decks(tmp_path):
+    _, _, decks = mode_decks(tmp_path, "matched", cmp.MATCHED)
     lmp = decks["liggghts"]
     rolling = re.search(r"coefficientRollingFriction peratomtypepair 4 (.*)", lmp).group(1).split()
     restitution = re.search(r"coefficientRestitution peratomtypepair 4 (.*)", lmp).group(1).split()
@@ -111,16 +117,7 @@ def test_the_matched_overrides_reach_both_decks(tmp_path):
 
 
 def test_matched_linear_gives_both_decks_the_linear_law(tmp_path):
-    matched, overrides = cmp.mode_case(load_case("paper-enhanced"), "matched-linear")
-    assert [f for f, _, _ in overrides] == [f for f, _, _ in cmp.MATCHED_LINEAR]
-    for field, value, _ in overrides:
-        assert matched.get(field) == value
-    specimen = build_specimen(matched, 2e-3)
-    decks = {}
-    for solver, name in (("liggghts", "deck.lmp"), ("yade", "script.py")):
-        template, _ = backend(solver)
-        template.write(matched, specimen, tmp_path / solver)
-        decks[solver] = (tmp_path / solver / name).read_text()
+    matched, specimen, decks = mode_decks(tmp_path, "matched-linear", cmp.MATCHED_LINEAR)
     lmp = decks["liggghts"]
     assert "criterion force" in lmp and "damping 0" in lmp
     # LIGGGHTS's springs are YADE's rule per type pair, undamped, with no rolling model; the container

@@ -20,9 +20,9 @@ import tempfile
 from pathlib import Path
 
 from tomatodem.case import load_case
+from tomatodem.solvers.base import youngs_modulus
 from tomatodem.solvers.render import num
 from tomatodem.solvers.yade import PROFILE, TEMPLATE
-from tomatodem.solvers.yade import template as yade_template
 from tomatodem.specimen import build_specimen
 from tomatodem.timestep import time_step
 
@@ -111,7 +111,7 @@ def main() -> None:
         stock.mkdir()
         for name in ("particles.npy", "bonds.npy", "blade.npy", "anvil.npy"):
             (stock / name).write_bytes((folder / name).read_bytes())
-        e = yade_template.youngs_modulus(case.material.shear_modulus_Pa, case.material.poisson_ratio)
+        e = youngs_modulus(case.material.shear_modulus_Pa, case.material.poisson_ratio)
         (stock / "script.py").write_text(STOCK.format(
             young=num(e), poisson=num(case.material.poisson_ratio), density=num(case.material.density_kg_m3),
             velocity=num(meta["blade_velocity_m_s"]), factor=num(case.bonds.contact_radius_factor),

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tomatodem.linear_contact import stiffness, youngs_modulus
+from tomatodem.linear_contact import stiffness
+from tomatodem.solvers.base import youngs_modulus
 from tomatodem.solvers.render import num
 
 pytestmark = pytest.mark.solver

@@ -15,14 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .solvers.base import youngs_modulus
+
 # Ig2_Facet_Sphere_ScGeom's reference radius of the facet, in sphere radii (YADE 2023.02a, read from
 # the geometry of a sphere-facet contact): hertzian=False, hertzian=True.
 FACET_RADIUS_FACTOR = {False: 2.0, True: 1e8}
-
-
-def youngs_modulus(shear_modulus_Pa: float, poisson_ratio: float) -> float:
-    """The paper's Eq. 1 solved for E, as both decks take it."""
-    return 2.0 * shear_modulus_Pa * (1.0 + poisson_ratio)
 
 
 def harmonic(a, b):

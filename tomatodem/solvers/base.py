@@ -16,6 +16,11 @@ from typing import Protocol
 
 import pandas as pd
 
+def youngs_modulus(shear_modulus_Pa: float, poisson_ratio: float) -> float:
+    """The paper's Eq. 1 solved for E, as both decks take it."""
+    return 2.0 * shear_modulus_Pa * (1.0 + poisson_ratio)
+
+
 # The history table both solvers produce, one row per output sample.
 HISTORY_COLUMNS = (
     "time_s",             # physical test time: blade travel / real test speed (speed-up undone)

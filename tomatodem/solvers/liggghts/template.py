@@ -18,17 +18,12 @@ from ...errors import SolverError
 from ...linear_contact import pair_stiffness
 from ...rig import BOX_MARGIN_M, build_rig, write_stl
 from ...timestep import time_step
-from ..base import History
+from ..base import History, youngs_modulus
 from ..render import num, num_column, render
 from .bondfile import write_bond_file
 
 HISTORY_FILE = "history.txt"
 BREAKS_FILE = "breaks.csv"
-
-
-def youngs_modulus(shear_modulus_Pa: float, poisson_ratio: float) -> float:
-    """The paper's Eq. 1 solved for E."""
-    return 2.0 * shear_modulus_Pa * (1.0 + poisson_ratio)
 
 
 def pair_matrix(n_stem: int, stem_stem: float, stem_steel: float) -> list[float]:

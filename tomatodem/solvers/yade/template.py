@@ -19,7 +19,7 @@ from ...errors import CaseError
 from ...linear_contact import stiffness
 from ...rig import build_rig
 from ...timestep import time_step
-from ..base import History
+from ..base import History, youngs_modulus
 from ..render import render
 from .bonds import bond_table, write_bond_table
 from .profile import SCRIPT
@@ -32,11 +32,6 @@ BREAKS_FILE = "breaks.csv"
 BONDED_CONTACT_OVERLAP = 0.02
 
 PARTICLE_DTYPE = np.dtype([("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("r", "<f8"), ("layer", "<i8")])
-
-
-def youngs_modulus(shear_modulus_Pa: float, poisson_ratio: float) -> float:
-    """The paper's Eq. 1 solved for E."""
-    return 2.0 * shear_modulus_Pa * (1.0 + poisson_ratio)
 
 
 def bonded_contact_stiffness(radius_a, radius_b, youngs_Pa: float, poisson: float) -> np.ndarray:

@@ -43,7 +43,9 @@ def write_lattice_deck(directory: Path, n: int, steps: int, *, bonded: bool, gap
     margin = 10 * RADIUS_M
     specimen = SimpleNamespace(radii=np.full(len(positions), RADIUS_M), positions=positions,
                                layer=np.zeros(len(positions), dtype=np.int64), layer_names=["xylem"])
-    write_particles(directory / "particles.data", specimen, [lo - margin] * 3, [hi + margin] * 3, DENSITY_KG_M3)
+    # In ID order: the lattice's IDs already run along its rows, and its deck may sort atoms.
+    write_particles(directory / "particles.data", specimen, [lo - margin] * 3, [hi + margin] * 3, DENSITY_KG_M3,
+                    np.arange(len(positions)))
     m = len(pairs)
     write_bond_file(directory / "bonds.txt", pairs[:, 0], pairs[:, 1], np.full(m, 3), np.full(m, 2e8),
                     np.full(m, 1.3e8), np.full(m, 4e7), np.full(m, 3.2e7), np.full(m, 3.25e-4))

@@ -36,7 +36,49 @@ def pair_matrix(n_stem: int, stem_stem: float, stem_steel: float) -> list[float]
     return [stem_steel if (i == n - 1 or j == n - 1) else stem_stem for i in range(n) for j in range(n)]
 
 
-def write_particles(path: Path, specimen, box_lo, box_hi, density: float) -> None:
+HILBERT_BITS = 16  # per axis: cells far smaller than a particle, so ties are rare
+
+
+def hilbert_index(cells: np.ndarray, bits: int = HILBERT_BITS) -> np.ndarray:
+    """Index along the 3-D Hilbert curve of integer cells (m, 3), each coordinate in
+    [0, 2^bits); Skilling's transpose algorithm (AIP Conf. Proc. 707, 381, 2004)."""
+    x = [np.asarray(cells[:, k], dtype=np.int64).copy() for k in range(3)]
+    q = 1 << (bits - 1)
+    while q > 1:
+        p = q - 1
+        for i in range(3):
+            hit = (x[i] & q) != 0
+            t = np.where(hit, 0, (x[0] ^ x[i]) & p)
+            x[0] = np.where(hit, x[0] ^ p, x[0] ^ t)
+            x[i] = x[i] ^ t
+        q >>= 1
+    for i in range(1, 3):
+        x[i] = x[i] ^ x[i - 1]
+    t = np.zeros_like(x[0])
+    q = 1 << (bits - 1)
+    while q > 1:
+        t = np.where((x[2] & q) != 0, t ^ (q - 1), t)
+        q >>= 1
+    index = np.zeros_like(x[0])
+    for b in range(bits - 1, -1, -1):
+        for i in range(3):
+            index = (index << 1) | (((x[i] ^ t) >> b) & 1)
+    return index
+
+
+def hilbert_order(positions) -> np.ndarray:
+    """The atoms (rows of positions) in the order of the Hilbert curve through a cube around
+    them, ties by row: atoms near each other in space come near each other in the list."""
+    pos = np.asarray(positions, float)
+    lo = pos.min(axis=0)
+    extent = float((pos.max(axis=0) - lo).max())
+    scale = ((1 << HILBERT_BITS) - 1) / extent if extent > 0 else 0.0
+    cells = np.floor((pos - lo) * scale).astype(np.int64)
+    return np.argsort(hilbert_index(cells), kind="stable")
+
+
+def write_particles(path: Path, specimen, box_lo, box_hi, density: float, rows) -> None:
+    """The atoms in the order ``rows`` (indices into the specimen), under their own IDs."""
     n = len(specimen.radii)
     n_types = len(specimen.layer_names) + 1
     lines = ["LIGGGHTS data file written by tomatodem", "",
@@ -44,12 +86,22 @@ def write_particles(path: Path, specimen, box_lo, box_hi, density: float) -> Non
     for lo, hi, axis in zip(box_lo, box_hi, "xyz"):
         lines.append(f"{num(float(lo))} {num(float(hi))} {axis}lo {axis}hi")
     lines += ["", "Atoms", ""]
-    pos = np.asarray(specimen.positions, float)
-    columns = (num_column(np.arange(1, n + 1)), num_column(specimen.layer.astype(np.int64) + 1),
-               num_column(2.0 * np.asarray(specimen.radii, float)), [num(density)] * n,
+    rows = np.asarray(rows, np.int64)
+    pos = np.asarray(specimen.positions, float)[rows]
+    columns = (num_column(rows + 1), num_column(np.asarray(specimen.layer, np.int64)[rows] + 1),
+               num_column(2.0 * np.asarray(specimen.radii, float)[rows]), [num(density)] * n,
                num_column(pos[:, 0]), num_column(pos[:, 1]), num_column(pos[:, 2]))
     lines += map(" ".join, zip(*columns))
     path.write_text("\n".join(lines) + "\n")
+
+
+def bonds_in_row_order(bonds, rows) -> np.ndarray:
+    """The order of the bonds (pairs of specimen indices) by the data-file row of the earlier
+    of their two atoms, then of the other: a unique key, so the order is fully determined."""
+    rank = np.empty(len(rows), np.int64)
+    rank[np.asarray(rows, np.int64)] = np.arange(len(rows))
+    r = rank[np.asarray(bonds, np.int64)]
+    return np.lexsort((r.max(axis=1), r.min(axis=1)))
 
 
 def container_planes(rig) -> list[tuple[str, float, float]]:
@@ -68,13 +120,21 @@ class LiggghtsTemplate:
         rig = build_rig(case, specimen, step["dt_s"])
         mat, steel, contact = case.material, case.steel, case.contact
         n_stem = len(specimen.layer_names)
-        write_particles(directory / "particles.data", specimen, rig.box_lo, rig.box_hi, mat.density_kg_m3)
+        # Atoms in Hilbert order and bonds in the order of their atoms' rows, IDs unchanged (the
+        # bond file and break log name the same atoms as the specimen). The deck turns LIGGGHTS'
+        # atom sort off, so the atoms stay in the file's order in memory, and the bond fix, which
+        # works through its list in the file's order, and the pair style both read neighbouring
+        # atoms from nearby memory: in ID order most of a large specimen's bond-pass reads miss
+        # the caches. The specimen barely moves, so the order holds for the whole run.
+        rows = hilbert_order(specimen.positions)
+        write_particles(directory / "particles.data", specimen, rig.box_lo, rig.box_hi, mat.density_kg_m3, rows)
         files = ["particles.data"]
         if bonded:
-            ids = specimen.bonds.astype(np.int64) + 1
-            write_bond_file(directory / "bonds.txt", ids[:, 0], ids[:, 1], specimen.bond_type.astype(np.int64) + 1,
-                            specimen.bond_kn, specimen.bond_ks, specimen.bond_sigma, specimen.bond_tau,
-                            specimen.bond_radius)
+            b = bonds_in_row_order(specimen.bonds, rows)
+            ids = specimen.bonds.astype(np.int64)[b] + 1
+            write_bond_file(directory / "bonds.txt", ids[:, 0], ids[:, 1], specimen.bond_type.astype(np.int64)[b] + 1,
+                            specimen.bond_kn[b], specimen.bond_ks[b], specimen.bond_sigma[b], specimen.bond_tau[b],
+                            specimen.bond_radius[b])
             files.append("bonds.txt")
         write_stl(directory / "blade.stl", rig.blade, "blade")
         write_stl(directory / "anvil.stl", rig.anvil, "anvil")

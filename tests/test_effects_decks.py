@@ -34,6 +34,8 @@ def test_void_pith_and_anisotropy_reach_liggghts_and_yade(small):
         assert _meta(request)["bonds"] == len(expected.bonds) < len(spec.bonds)
     # LIGGGHTS bond file: two comment lines, the bond count, then id1 id2 type kn ks sigma tau rb
     rows = np.loadtxt(io.StringIO(lig.files["bonds.txt"].decode()), skiprows=3, ndmin=2)
+    rows = rows[np.lexsort((rows[:, 1], rows[:, 0]))]  # the file lists bonds in its atoms' memory order
+    assert np.array_equal(rows[:, :2], expected.bonds + 1)
     assert rows[:, 3] == pytest.approx(expected.bond_kn)
     assert rows[:, 5] == pytest.approx(expected.bond_sigma)
     # YADE bond table: per-bond springs from the same per-unit-area values

@@ -1,12 +1,12 @@
 """YADE throughput: the tomatodem shear script against stock YADE CohFrict on one packing.
 
-Both run the same small specimen, time step, step count, blade and anvil facets on one
+Both run the same small specimen, time step, step count, blade and anvil polyhedra on one
 thread; each prints its own O.run wall time (setup excluded). "Stock" is YADE's usual
 bonded-particle setup: CohFrictMat everywhere, bonds found by YADE's own detection with
 setCohesionNow, the CohesionMoment law for every contact, no Python during the run.
 The tomatodem script adds the exact bond list, Hertz-Mindlin for unbonded contacts and
 the Python bond pass every fidelity.yade_check_interval steps (stress criterion, contact of
-touching bonds, parting).
+touching bonds, parting) and the rig's Hertz-radius pass every step (templates/yade/rig.py.j2).
 
     .venv/bin/python benchmarks/bench_yade.py [--length 3e-3] [--steps 6000] [--check-every 10 50] [--repeat 3]
 """
@@ -21,34 +21,38 @@ from pathlib import Path
 
 from tomatodem.case import load_case
 from tomatodem.solvers.base import youngs_modulus
-from tomatodem.solvers.render import num
+from tomatodem.solvers.render import num, render
 from tomatodem.solvers.yade import PROFILE, TEMPLATE
 from tomatodem.specimen import build_specimen
 from tomatodem.timestep import time_step
 
-TIMING = re.compile(r"tomatodem: (\d+) steps of (\d+) particles in ([0-9.e+-]+) s(?: \(bond pass ([0-9.e+-]+) s\))?")
+TIMING = re.compile(r"tomatodem: (\d+) steps of (\d+) particles in ([0-9.e+-]+) s"
+                    r"(?: \(bond pass ([0-9.e+-]+) s, rig radius pass ([0-9.e+-]+) s\))?")
 
-STOCK = """\
+# The rig is the tomatodem deck's own convex polyhedra (templates/yade/rig.py.j2, stock YADE bodies)
+# without its RigRadius pass, so both scripts meet the same blade and anvil.
+STOCK_HEAD = """\
 import sys, time
 sys.path.insert(0, "/usr/lib/x86_64-linux-gnu/yade-double/py")
 import numpy as np
 from yade import *
 from yade import utils
 from yade.minieigenHP import Vector3
+"""
+
+STOCK = """\
 p = np.load("particles.npy")
 # Cohesion far above any load for the first step, when gap bonds still carry YADE's initial tension.
 stem = O.materials.append(CohFrictMat(young={young}, poisson={poisson}, density={density}, frictionAngle=0.5,
                                       normalCohesion=1e30, shearCohesion=1e30, isCohesive=True, momentRotationLaw=True))
 steel = O.materials.append(CohFrictMat(young=2e11, poisson=0.3, density=7850, frictionAngle=0.5, isCohesive=False))
 O.bodies.append([utils.sphere((float(a["x"]), float(a["y"]), float(a["z"])), float(a["r"]), material=stem) for a in p])
-blade = O.bodies.append([utils.facet([tuple(map(float, v)) for v in t], material=steel, fixed=True) for t in np.load("blade.npy")])
-O.bodies.append([utils.facet([tuple(map(float, v)) for v in t], material=steel, fixed=True) for t in np.load("anvil.npy")])
-for i in blade:
-    O.bodies[i].state.vel = Vector3(0, 0, -{velocity})
+rig_pieces("blade.npy", steel, velocity=Vector3(0, 0, -{velocity}))
+rig_pieces("anvil.npy", steel)
 bo1 = Bo1_Sphere_Aabb(aabbEnlargeFactor={factor})
 ig2 = Ig2_Sphere_Sphere_ScGeom6D(interactionDetectionFactor={factor})
-O.engines = [ForceResetter(), InsertionSortCollider([bo1, Bo1_Facet_Aabb()]),
-             InteractionLoop([ig2, Ig2_Facet_Sphere_ScGeom6D()],
+O.engines = [ForceResetter(), InsertionSortCollider([bo1, Bo1_Polyhedra_Aabb()]),
+             InteractionLoop([ig2, Ig2_Sphere_Polyhedra_ScGeom()],
                              [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(setCohesionNow=True)],
                              [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(useIncrementalForm=True)]),
              NewtonIntegrator(damping=0.0, gravity=Vector3(0, 0, -9.81))]
@@ -79,9 +83,9 @@ print("stock bonds", bonds)
 """
 
 
-def timed(folder: Path) -> tuple[int, int, float, float]:
+def timed(folder: Path) -> tuple[int, int, float, float, float]:
     found = TIMING.search((folder / "yade.log").read_text())
-    return int(found[1]), int(found[2]), float(found[3]), float(found[4] or 0.0)
+    return int(found[1]), int(found[2]), float(found[3]), float(found[4] or 0.0), float(found[5] or 0.0)
 
 
 def main() -> None:
@@ -112,7 +116,7 @@ def main() -> None:
         for name in ("particles.npy", "bonds.npy", "blade.npy", "anvil.npy"):
             (stock / name).write_bytes((folder / name).read_bytes())
         e = youngs_modulus(case.material.shear_modulus_Pa, case.material.poisson_ratio)
-        (stock / "script.py").write_text(STOCK.format(
+        (stock / "script.py").write_text(STOCK_HEAD + render("yade/rig.py.j2") + STOCK.format(
             young=num(e), poisson=num(case.material.poisson_ratio), density=num(case.material.density_kg_m3),
             velocity=num(meta["blade_velocity_m_s"]), factor=num(case.bonds.contact_radius_factor),
             dt=num(meta["dt_s"]), steps=num(meta["n_steps"] + 1)))
@@ -130,10 +134,11 @@ def main() -> None:
           f"(stock detection: {stock_bonds}); {meta['n_steps'] + 1} steps of {meta['dt_s']:.3g} s, 1 thread")
     ref = results["stock CohFrict"]
     ref_rate = ref[0] * ref[1] / ref[2]
-    print(f"{'run':<16} {'wall s':>8} {'particle-steps/s':>17} {'cost vs stock':>14} {'bond pass':>10}")
-    for name, (steps, particles, seconds, bond_pass) in results.items():
+    print(f"{'run':<16} {'wall s':>8} {'particle-steps/s':>17} {'cost vs stock':>14} {'bond pass':>10} {'rig pass':>9}")
+    for name, (steps, particles, seconds, bond_pass, rig_pass) in results.items():
         rate = steps * particles / seconds
-        print(f"{name:<16} {seconds:8.2f} {rate:17.4g} {ref_rate / rate - 1:+13.1%} {bond_pass / seconds:10.1%}")
+        print(f"{name:<16} {seconds:8.2f} {rate:17.4g} {ref_rate / rate - 1:+13.1%} {bond_pass / seconds:10.1%}"
+              f" {rig_pass / seconds:9.1%}")
 
 
 if __name__ == "__main__":

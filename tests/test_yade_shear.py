@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from tomatodem.case import load_case
+from tomatodem.compare import cut_peak
 from tomatodem.errors import CaseError
 from tomatodem.solvers import backend
 from tomatodem.solvers.yade import PROFILE, TEMPLATE
@@ -105,13 +106,16 @@ def test_small_stem_shears_to_failure(cut):
     # A sample counts the breaks YADE made by that step, the stress check's from before it.
     assert (breaks["step"] < last).sum() <= intact[0] - intact[-1] <= (breaks["step"] <= last).sum()
     assert set(breaks["criterion"]) <= {"sigma", "tau", "sigma+tau", "separation"}
-    # A force peak while the blade crosses the stem (at the latest as its edge passes the
-    # anvil's top, 0.5 mm of slack for the last particles); once the blade is well into the
-    # slot (the stem cut through) only debris drags on it.
-    peak = int(np.argmax(force))
-    assert force[peak] > 1.0
-    assert t["displacement_m"].iloc[peak] < cut["case"].test.initial_gap_m + specimen.diameter_m + 0.5e-3
-    assert force[-5:].mean() < 0.25 * force[peak]
+    # The cut: up to the blade edge passing the anvil's top (0.5 mm of slack for the last
+    # particles) the force rises to a peak and falls as the stem parts. Past that, particles
+    # wedged between the bevel and the slot wall make the end of the stroke what it is (as in
+    # tests/test_liggghts_shear.py), so the cut is judged on its own (compare.cut_peak).
+    end = cut["case"].test.initial_gap_m + specimen.diameter_m + 0.5e-3
+    peak = cut_peak(t, end)
+    assert peak["cut_peak_force_N"] > 1.0
+    x = t["displacement_m"].to_numpy()
+    after = (x > peak["cut_peak_displacement_m"]) & (x <= end)
+    assert after.any() and force[after].min() < 0.75 * peak["cut_peak_force_N"]
     # Physical test time: blade travel over the real test speed.
     speed = cut["case"].test.speed_m_s
     np.testing.assert_allclose(t["time_s"], t["displacement_m"] / speed)

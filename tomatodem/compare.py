@@ -31,7 +31,7 @@ MODES = ("matched", "matched-linear", "native")
 # Rolling friction "off" for both solvers. Not 0: YADE's Mindlin law caps its rolling spring at
 # eta * R_mean * F_n only when that cap is > 0, so eta = 0 leaves an *unlimited* elastic rolling
 # spring (stiffness krot from the template), while LIGGGHTS's epsd2 and cdt at 0 apply no torque.
-# This small because with fidelity.yade_facet_hertzian a facet counts as a sphere of radius 1e8 r,
+# This small because with fidelity.yade_facet_hertzian the rig counts as a sphere of radius 1e8 r,
 # so R_mean on the blade is 5e7 r: the cap there is 5e-8 r F_n, between spheres 1e-15 r F_n: none.
 ROLLING_OFF = 1e-15
 
@@ -52,7 +52,7 @@ MATCHED = (
      "the Python pass also turns a bond YADE broke in shear (left as a frictional contact with the bond's "
      "stiffness) into a Hertz-Mindlin contact, and LIGGGHTS gives the pair its contact back the next step"),
     ("fidelity.yade_facet_hertzian", True,
-     "sphere on blade or anvil: LIGGGHTS's Hertz radius R* = r (a plane); YADE's facet default 2r/3, 18 % softer"),
+     "sphere on blade or anvil: LIGGGHTS's Hertz radius R* = r (a plane); YADE's rig by default 2r/3 (a facet's), 18 % softer"),
     ("bonds.damping_ratio", 0.0, "YADE's CohFrict law has no viscous bond damping (the YADE template refuses it)"),
     ("contact.rolling_model", "epsd2",
      "YADE's Mindlin law has an elastic-plastic rolling spring only; LIGGGHTS's epsd2 is of that form, cdt a "
@@ -156,19 +156,11 @@ MODEL_DIFFERENCES = (
      "matched": True},
     {"aspect": "sphere-wall (blade, anvil) contact radius",
      "liggghts": "R* = r (mesh wall as a flat surface)",
-     "yade": "Ig2_Facet_Sphere_ScGeom: R* = 2r/3, so the blade/anvil contact is 18 % softer "
-             "(kno 0.816 x; measured on YADE 2023.02a); R* = r with fidelity.yade_facet_hertzian (hertzian=True). "
-             "Linear law: the facet's reference radius (2 r, or 1e8 r hertzian) enters k_n, LIGGGHTS's stem-steel "
-             "k_n included",
+     "yade": "the rig's polyhedra (templates/yade/rig.py.j2) get a YADE facet's stand-in radius 2 r from the "
+             "RigRadius pass: R* = 2r/3, so the blade/anvil contact is 18 % softer (kno 0.816 x; measured on YADE "
+             "2023.02a); 1e8 r, R* = r, with fidelity.yade_facet_hertzian. Linear law: that radius enters k_n, "
+             "LIGGGHTS's stem-steel k_n included",
      "matched": True},
-    {"aspect": "contacts of a sphere with a triangulated wall",
-     "liggghts": "a shared edge is active for one of its two triangles only (neither if coplanar), corners "
-                 "likewise: one contact per edge or vertex (read from the surface mesh code)",
-     "yade": "one interaction per facet touched, so a sphere on the blade's cutting edge or a vertex meets it "
-             "once per facet at the same overlap: measured on the test's stem (matched, seed 1), 2.5 facet "
-             "interactions per particle on the blade, the second as strong as the first (median ratio 1.000), "
-             "99.8 % of the blade force through such particles",
-     "matched": False},
     {"aspect": "rolling friction model",
      "liggghts": "contact.rolling_model: epsd2 (default), an elastic spring k_t R*^2 capped at mu_r R* F_n, "
                  "no dashpot; cdt, a constant torque mu_r R* F_n against the relative spin; R* = r1 r2/(r1+r2) "

@@ -18,7 +18,8 @@ import numpy as np
 from .solvers.base import youngs_modulus
 
 # Ig2_Facet_Sphere_ScGeom's reference radius of the facet, in sphere radii (YADE 2023.02a, read from
-# the geometry of a sphere-facet contact): hertzian=False, hertzian=True.
+# the geometry of a sphere-facet contact): hertzian=False, hertzian=True. The YADE deck's rig is made of
+# polyhedra, and its RigRadius pass gives every rig contact this radius (templates/yade/rig.py.j2).
 FACET_RADIUS_FACTOR = {False: 2.0, True: 1e8}
 
 

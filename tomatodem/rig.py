@@ -1,6 +1,6 @@
 """The shear-test rig, solver-neutral: blade and anvil surfaces as triangles, and the
-blade's kinematics. Both backends draw the same triangles (LIGGGHTS as STL meshes, YADE as
-facets), so the two solvers cut the same stem with the same tools.
+blade's kinematics. Both backends draw the same triangles (LIGGGHTS as STL meshes, YADE as the
+convex solids they bound: ``convex_pieces``), so the two solvers cut the same stem with the same tools.
 
 Frame (the specimen's): stem axis along x centred on x = 0, resting on the plane z = 0.
 The anvil is two steel blocks with their top faces at z = 0 and an open slot |x| < s/2
@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 # Margins (m): room around the stem so no particle meets an open edge of a surface.
 ANVIL_END_MARGIN_M = 1.0e-3
@@ -104,6 +105,40 @@ def anvil_triangles(slot: float, half_length: float, width: float, depth: float)
         ((-s, -w, 0.0), (-s, -w, -depth), (-s, w, 0.0)),
     ]
     return np.concatenate([quad_triangles(*f) for f in faces])
+
+
+def convex_pieces(triangles: np.ndarray, tolerance_m: float = 1e-9) -> list[np.ndarray]:
+    """The corners of the convex solids a rig surface bounds: one (V, 3) array per connected piece
+    (triangles sharing a vertex to ``tolerance_m``: the rig's arithmetic leaves one corner at
+    round-off apart on two faces), only the hull's extreme points, pieces and corners in a fixed
+    order. Raises ValueError for a piece that is not convex, which a solid made of its hull would
+    change."""
+    keys = np.round(triangles.reshape(-1, 3) / tolerance_m).astype(np.int64)
+    _, vertex = np.unique(keys, axis=0, return_inverse=True)
+    vertex = vertex.reshape(-1, 3)
+    parent = np.arange(vertex.max() + 1)
+
+    def root(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for a, b, c in vertex:
+        parent[root(b)] = parent[root(c)] = root(a)
+    piece_of = np.array([root(k) for k in vertex[:, 0]])
+    pieces = []
+    for piece in sorted(set(piece_of), key=lambda p: tuple(triangles[piece_of == p].reshape(-1, 3).min(axis=0))):
+        tris = triangles[piece_of == piece]
+        points = tris.reshape(-1, 3)
+        normals = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+        normals /= np.linalg.norm(normals, axis=1)[:, None]
+        side = np.einsum("tk,tpk->tp", normals, points[None, :, :] - tris[:, :1, :])
+        if not np.all((side.max(axis=1) <= tolerance_m) | (side.min(axis=1) >= -tolerance_m)):
+            raise ValueError("a rig piece is not convex: its solid would not be its surface")
+        corners = points[ConvexHull(points).vertices]
+        pieces.append(corners[np.lexsort(corners.T[::-1])])
+    return pieces
 
 
 @dataclass(frozen=True)

@@ -195,8 +195,8 @@ SCHEMA: dict[str, dict] = {
         "yade_check_interval": Num(1, 1000, "steps", "steps between YADE's Python bond checks (stress criterion, "
                                    "contact of touching bonded particles, parting); LIGGGHTS checks every step",
                                    integer=True),
-        "yade_facet_hertzian": Flag("YADE's sphere-facet (blade, anvil) Hertz radius: true: R* = r, a sphere on a "
-                                    "plane, as LIGGGHTS; false: YADE's default 2r/3"),
+        "yade_facet_hertzian": Flag("YADE's sphere-rig (blade, anvil) Hertz radius: true: R* = r, a sphere on a "
+                                    "plane, as LIGGGHTS; false: 2r/3, what YADE's facets give"),
     },
 }
 

@@ -1,8 +1,8 @@
 """The YADE shear-test deck: writes a runnable folder, reads its outputs back.
 
 Folder contents: script.py (rendered from templates/yade/shear.py.j2), particles.npy,
-bonds.npy (see ``bonds.py``), blade.npy and anvil.npy (the rig's triangles, (T, 3, 3) m),
-run.json (metadata). Outputs: history.csv (one row per output sample), breaks.csv (bond
+bonds.npy (see ``bonds.py``), blade.npy and anvil.npy (the corners of the rig's convex pieces,
+``rig_corners``), run.json (metadata). Outputs: history.csv (one row per output sample), breaks.csv (bond
 break events), yade.log.
 """
 
@@ -16,8 +16,8 @@ import pandas as pd
 
 from ... import history as hist
 from ...errors import CaseError
-from ...linear_contact import stiffness
-from ...rig import build_rig
+from ...linear_contact import FACET_RADIUS_FACTOR, stiffness
+from ...rig import build_rig, convex_pieces
 from ...timestep import time_step
 from ..base import History, youngs_modulus
 from ..render import render
@@ -32,6 +32,17 @@ BREAKS_FILE = "breaks.csv"
 BONDED_CONTACT_OVERLAP = 0.02
 
 PARTICLE_DTYPE = np.dtype([("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("r", "<f8"), ("layer", "<i8")])
+CORNER_DTYPE = np.dtype([("piece", "<i8"), ("x", "<f8"), ("y", "<f8"), ("z", "<f8")])
+
+
+def rig_corners(triangles: np.ndarray) -> np.ndarray:
+    """One row per corner of each convex piece the rig's triangles bound (templates/yade/rig.py.j2
+    makes each piece a YADE polyhedron)."""
+    pieces = convex_pieces(triangles)
+    table = np.zeros(sum(len(p) for p in pieces), dtype=CORNER_DTYPE)
+    table["piece"] = np.repeat(np.arange(len(pieces)), [len(p) for p in pieces])
+    table["x"], table["y"], table["z"] = np.concatenate(pieces).T
+    return table
 
 
 def bonded_contact_stiffness(radius_a, radius_b, youngs_Pa: float, poisson: float) -> np.ndarray:
@@ -84,8 +95,8 @@ class YadeTemplate:
             contact_kn_N_m=(stiffness(e_stem, mat.poisson_ratio, ra, e_stem, mat.poisson_ratio, rb)[0] if linear
                             else bonded_contact_stiffness(ra, rb, e_stem, mat.poisson_ratio)),
             parting_distance_m=case.bonds.contact_radius_factor * (ra + rb) if case.bonds.break_on_separation else 0.0))
-        np.save(directory / "blade.npy", np.ascontiguousarray(rig.blade, dtype="<f8"), allow_pickle=False)
-        np.save(directory / "anvil.npy", np.ascontiguousarray(rig.anvil, dtype="<f8"), allow_pickle=False)
+        np.save(directory / "blade.npy", rig_corners(rig.blade), allow_pickle=False)
+        np.save(directory / "anvil.npy", rig_corners(rig.anvil), allow_pickle=False)
 
         friction = {k: math.atan(contact[k].static_friction) for k in ("stem_stem", "stem_steel")}
         script = render(
@@ -94,7 +105,7 @@ class YadeTemplate:
             # The Python bond check's interval (docs/case.md: the default's cost and error).
             check_every=case.fidelity.yade_check_interval,
             bonded_contact=int(case.bonds.contact_while_bonded),
-            facet_hertzian=int(case.fidelity.yade_facet_hertzian),
+            rig_radius_factor=FACET_RADIUS_FACTOR[case.fidelity.yade_facet_hertzian],
             linear=linear,
             dt=step["dt_s"], n_steps=rig.n_steps, output_every=rig.output_every,
             blade_velocity=rig.blade_velocity_m_s,

@@ -61,12 +61,12 @@ def relative(result, feature):
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "measured on this stem with bonded pairs bond-only in both solvers and YADE's facet radius matched (seeds 1, 2, "
-    "3): YADE - LIGGGHTS cut-peak force -5.0, -5.7, +7.9 % and displacement -3.6, -6.7, +61 % (seed 3: YADE's "
-    "largest force is a second peak at 1.58 mm; its first peak is +1.1 % and -3.8 %). Was -14.5/-13.3/-9.9 % in "
-    "force with the bonded-overlap contact. Not the Hertz-Mindlin tangential spring's form: with the linear law "
-    "both solvers express exactly (--mode matched-linear) the force differs by -10.9, +25.3, +27.1 % "
-    "(docs/compare.md)"))
+    "measured on this stem with bonded pairs bond-only in both solvers, YADE's rig radius matched and its rig as "
+    "convex polyhedra, one contact per sphere and piece (seeds 1, 2, 3): YADE - LIGGGHTS cut-peak force -5.36, "
+    "+2.83, +2.43 % and displacement -0.4, -1.1, +1.3 %: seed 1's force, the one this test runs, is 0.36 % outside. "
+    "With YADE's facets (two contacts on the cutting edge, six at its vertices) it was -5.0/-5.7/+7.9 % and "
+    "-3.6/-6.7/+61 %. Measured in LIGGGHTS, not removed: a sphere over one bevel face near the cutting edge gets a "
+    "second contact from the other face's triangle (1.85 x Hertz at 10 um), docs/compare.md"))
 def test_matched_peak_force_and_displacement_agree_within_5_percent(matched):
     result, _ = matched
     assert abs(relative(result, "cut_peak_force_N")) <= TOLERANCE_PCT
@@ -74,7 +74,7 @@ def test_matched_peak_force_and_displacement_agree_within_5_percent(matched):
 
 
 def test_matched_peak_displacement_agrees_within_5_percent(matched):
-    # Met on this seed (-3.6 %; seeds 2 and 3: -6.7 and +61 %, docs/compare.md): the brittle stem's first
+    # Met on this seed (-0.4 %; seeds 2 and 3: -1.1 and +1.3 %, docs/compare.md): the brittle stem's first
     # peak is where its bond network fails, nearly the same in both solvers.
     result, _ = matched
     assert abs(relative(result, "cut_peak_displacement_m")) <= TOLERANCE_PCT
@@ -88,7 +88,7 @@ def test_both_solvers_integrate_the_same_bonds_and_break_them_by_force_limits_on
         # only the force limits break bonds (matched mode turns separation breakage off).
         assert breaks[solver]["logged"] == breaks[solver]["from_bonds_intact"] > 0
         assert set(breaks[solver]["by_criterion"]) <= {"sigma", "tau", "sigma+tau"}
-    # Measured: 1,709 against 1,588 broken of 4,613 (seed 1); 2,087/2,016 and 1,814/1,743 (seeds 2, 3).
+    # Measured: 1,709 against 1,583 broken of 4,613 (seed 1); 2,087/2,163 and 1,814/1,773 (seeds 2, 3).
     a, b = (breaks[s]["logged"] for s in cmp.SOLVERS)
     assert abs(b - a) <= 0.15 * a
 

@@ -161,6 +161,15 @@ MODEL_DIFFERENCES = (
              "2023.02a); 1e8 r, R* = r, with fidelity.yade_facet_hertzian. Linear law: that radius enters k_n, "
              "LIGGGHTS's stem-steel k_n included",
      "matched": True},
+    {"aspect": "contacts of a sphere with the rig's surfaces",
+     "liggghts": "triangle mesh: a shared edge counts for the one triangle that owns it, and every triangle the "
+                 "sphere reaches is tested, so a sphere over the other face near a convex edge also gets the "
+                 "edge's contact (1.85 x Hertz 10 um from the blade's cutting edge on one bevel, 1 x on the other; "
+                 "2 x on a vertex of the cutting edge: tests/test_liggghts_rig_contacts.py)",
+     "yade": "convex polyhedra (templates/yade/rig.py.j2): one contact per sphere and piece, at its nearest point "
+             "(tests/test_yade_rig_contacts.py; YADE's facets, used before, gave 2 x on the cutting edge, 6 x on its "
+             "vertices)",
+     "matched": False},
     {"aspect": "rolling friction model",
      "liggghts": "contact.rolling_model: epsd2 (default), an elastic spring k_t R*^2 capped at mu_r R* F_n, "
                  "no dashpot; cdt, a constant torque mu_r R* F_n against the relative spin; R* = r1 r2/(r1+r2) "

@@ -65,8 +65,8 @@ def relative(result, feature):
     "convex polyhedra, one contact per sphere and piece (seeds 1, 2, 3): YADE - LIGGGHTS cut-peak force -5.36, "
     "+2.83, +2.43 % and displacement -0.4, -1.1, +1.3 %: seed 1's force, the one this test runs, is 0.36 % outside. "
     "With YADE's facets (two contacts on the cutting edge, six at its vertices) it was -5.0/-5.7/+7.9 % and "
-    "-3.6/-6.7/+61 %. Measured in LIGGGHTS, not removed: a sphere over one bevel face near the cutting edge gets a "
-    "second contact from the other face's triangle (1.85 x Hertz at 10 um), docs/compare.md"))
+    "-3.6/-6.7/+61 %. LIGGGHTS's second contact over one bevel face near the cutting edge (1.85 x Hertz at 10 um) "
+    "is measured not to matter here (docs/compare.md, item 4)"))
 def test_matched_peak_force_and_displacement_agree_within_5_percent(matched):
     result, _ = matched
     assert abs(relative(result, "cut_peak_force_N")) <= TOLERANCE_PCT

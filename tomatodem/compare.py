@@ -165,7 +165,9 @@ MODEL_DIFFERENCES = (
      "liggghts": "triangle mesh: a shared edge counts for the one triangle that owns it, and every triangle the "
                  "sphere reaches is tested, so a sphere over the other face near a convex edge also gets the "
                  "edge's contact (1.85 x Hertz 10 um from the blade's cutting edge on one bevel, 1 x on the other; "
-                 "2 x on a vertex of the cutting edge: tests/test_liggghts_rig_contacts.py)",
+                 "2 x on a vertex of the cutting edge: tests/test_liggghts_rig_contacts.py). Measured immaterial "
+                 "on the matched test's stem: the other bevel owning the edge leaves the cut peaks of seeds 1-3 "
+                 "identical to 4 digits",
      "yade": "convex polyhedra (templates/yade/rig.py.j2): one contact per sphere and piece, at its nearest point "
              "(tests/test_yade_rig_contacts.py; YADE's facets, used before, gave 2 x on the cutting edge, 6 x on its "
              "vertices)",

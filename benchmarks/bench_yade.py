@@ -2,7 +2,7 @@
 
 Both run the same small specimen, time step, step count, blade and anvil polyhedra on one
 thread; each prints its own O.run wall time (setup excluded). "Stock" is YADE's usual
-bonded-particle setup: CohFrictMat everywhere, bonds found by YADE's own detection with
+bonded-particle setup: CohFrictMat for the stem (FrictMat springs on the rig), bonds found by YADE's own detection with
 setCohesionNow, the CohesionMoment law for every contact, no Python during the run.
 The tomatodem script adds the exact bond list, Hertz-Mindlin for unbonded contacts and
 the Python bond pass every fidelity.yade_check_interval steps (stress criterion, contact of
@@ -45,7 +45,9 @@ p = np.load("particles.npy")
 # Cohesion far above any load for the first step, when gap bonds still carry YADE's initial tension.
 stem = O.materials.append(CohFrictMat(young={young}, poisson={poisson}, density={density}, frictionAngle=0.5,
                                       normalCohesion=1e30, shearCohesion=1e30, isCohesive=True, momentRotationLaw=True))
-steel = O.materials.append(CohFrictMat(young=2e11, poisson=0.3, density=7850, frictionAngle=0.5, isCohesive=False))
+# Steel is a FrictMat: Ig2_Sphere_Polyhedra_ScGeom makes a plain ScGeom, which the CohesionMoment
+# law cannot take, so the rig's contacts are YADE's stock frictional springs.
+steel = O.materials.append(FrictMat(young=2e11, poisson=0.3, density=7850, frictionAngle=0.5))
 O.bodies.append([utils.sphere((float(a["x"]), float(a["y"]), float(a["z"])), float(a["r"]), material=stem) for a in p])
 rig_pieces("blade.npy", steel, velocity=Vector3(0, 0, -{velocity}))
 rig_pieces("anvil.npy", steel)
@@ -53,8 +55,9 @@ bo1 = Bo1_Sphere_Aabb(aabbEnlargeFactor={factor})
 ig2 = Ig2_Sphere_Sphere_ScGeom6D(interactionDetectionFactor={factor})
 O.engines = [ForceResetter(), InsertionSortCollider([bo1, Bo1_Polyhedra_Aabb()]),
              InteractionLoop([ig2, Ig2_Sphere_Polyhedra_ScGeom()],
-                             [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(setCohesionNow=True)],
-                             [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(useIncrementalForm=True)]),
+                             [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys(setCohesionNow=True), Ip2_FrictMat_FrictMat_FrictPhys()],
+                             [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(useIncrementalForm=True),
+                              Law2_ScGeom_FrictPhys_CundallStrack()]),
              NewtonIntegrator(damping=0.0, gravity=Vector3(0, 0, -9.81))]
 O.dt = 1e-30  # the first step only makes the bonds; nothing may move yet
 O.step()

@@ -1,4 +1,4 @@
-"""Each LIGGGHTS benchmark script runs on a tiny size and prints its figures (not timed)."""
+"""Each benchmark script runs on a tiny size and prints its figures (not timed)."""
 
 from __future__ import annotations
 
@@ -39,3 +39,14 @@ def test_campaign_benchmark_projects_both_fidelities():
     for fidelity in ("paper", "quick"):
         assert f"{fidelity}:" in out
     assert out.count("runs / 2 slots") == 2
+
+
+def test_yade_benchmark_times_both_scripts_on_the_same_rig():
+    # A small stem and few steps; the stock script must run the rig the deck writes (it once
+    # could not: CohFrict's law takes no polyhedron contact).
+    proc = subprocess.run([sys.executable, str(BENCH / "bench_yade.py"), "--length", "2e-3", "--steps", "300",
+                           "--check-every", "50", "--repeat", "1"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = {line.split()[0] + " " + line.split()[1]: line.split() for line in proc.stdout.splitlines()[2:]}
+    assert set(rows) == {"tomatodem K=50", "stock CohFrict"}
+    assert all(float(row[2]) > 0 for row in rows.values())

@@ -83,10 +83,13 @@ def test_an_undeclared_effect_is_named_sized_and_removed(bench, effect, value):
     if s["winner"]["kind"] == "measurement":
         assert r is None  # times move, forces do not: the calibrated response still holds
     else:
-        # the stiffness search met the calibrated response (the largest peak) better than the
-        # effect alone; it is kept only if the curve as a whole is fitted no worse
-        assert len(r["runs"]) >= 2 and r["abs_error_after"] < r["abs_error_before"]
-        assert r["adopted"] == (r["headline_error_after"] <= r["headline_error_before"])
+        # the stiffness search keeps the run closest to the calibrated response (the largest
+        # peak), the effect alone among them, so it never ends further away; on this chaotic
+        # specimen it may find none closer (with the Hilbert-ordered decks: 2.50 N at factor 1,
+        # then 1.89 and 1.68 N). It is kept only if it moved and the curve as a whole is fitted no worse
+        assert len(r["runs"]) >= 2 and r["abs_error_after"] <= r["abs_error_before"]
+        assert r["adopted"] == (r["stiffness_factor"] != 1.0
+                                and r["headline_error_after"] <= r["headline_error_before"])
         factor = r["stiffness_factor"] if r["adopted"] else 1.0
         assert diagnosed.bonds.xylem_xylem.kn_N_m3 == pytest.approx(factor * load_case(TINY_CASE).bonds.xylem_xylem.kn_N_m3)
     report = Path(s["files"]["report"]).read_text()

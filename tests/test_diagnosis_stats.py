@@ -8,6 +8,9 @@ import pytest
 
 from tomatodem.diagnosis import recalibrate, stats
 from tomatodem.diagnosis.measured import curve_from_table, peaks_from_table
+from tomatodem.diagnosis.targets import PeaksTarget, curve_features
+from tomatodem.effects import compliance_times
+from tomatodem.features import smoothing_window
 from tomatodem.errors import CaseError
 
 
@@ -120,3 +123,26 @@ def test_the_stiffness_search_stops_at_the_allowed_factors():
     history, why = _search(lambda s: 2.0 * s**0.01, 1.0)
     assert "beyond the allowed factors" in why
     assert history[-1][0] == pytest.approx(recalibrate.SCALE_BOUNDS[0])
+
+
+def test_a_snap_back_through_a_compliant_machine_keeps_the_peak_force():
+    # A model curve sampled every 2 ms at 2 mm/s: a rise to 29 N, a drop to 5 N within 20 ms,
+    # a tail. Through a 4,500 N/m machine the drop outruns the crosshead, so the drop's and most
+    # of the tail's samples stand at one recorded time (a snap-back); the peak must keep the
+    # model's own force and move by F / (k v), the times alone changing.
+    speed, k = 2e-3, 4500.0
+    t = np.arange(0.0, 4.0, 2e-3)
+    f = np.where(t < 1.6, 29.0 * t / 1.6, np.where(t < 1.62, 29.0 - 24.0 * (t - 1.6) / 0.02, 5.0))
+    recorded = compliance_times(t, f, k, speed)
+    assert np.mean(np.diff(recorded) == 0) > 0.5   # most samples stand still
+    model = curve_features(t, f, speed)
+    target = PeaksTarget(peaks_from_table(pd.DataFrame({"peak": ["first", "second"], "force_N": [20.0, 29.0],
+                                                        "time_s": [2.0, 4.0]})), speed, 1.0, 0.1,
+                         model_window=smoothing_window(t * speed))
+    seen = target.predict(recorded, f)
+    assert seen["max_force_N"] == pytest.approx(model["max_force_N"], rel=1e-12)
+    assert seen["max_force_time_s"] == pytest.approx(model["max_force_time_s"] + model["max_force_N"] / (k * speed),
+                                                     abs=2e-3 + 1e-9)
+    # Smoothed over the recorded travel instead, the window follows the standing samples'
+    # spacing (here none at all) and the peak is no longer the model's.
+    assert abs(curve_features(recorded, f, speed)["max_force_N"] / model["max_force_N"] - 1.0) > 0.01

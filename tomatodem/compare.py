@@ -177,7 +177,7 @@ MODEL_DIFFERENCES = (
                  "no dashpot; cdt, a constant torque mu_r R* F_n against the relative spin; R* = r1 r2/(r1+r2) "
                  "(r on a wall), mu_r per type pair (stem-stem 0.24, stem-steel 0.28)",
      "yade": "Mindlin moment law: elastic spring krot (stiffest the time step allows) capped at "
-             "eta R_mean F_n, R_mean = (r1+r2)/2 (twice LIGGGHTS's arm for equal spheres; 1.5 r on a facet), "
+             "eta R_mean F_n, R_mean = (r1+r2)/2 (twice LIGGGHTS's arm for equal spheres; 1.5 r on the rig), "
              "one eta (the stem-stem value) for every contact; eta = 0 means no cap, not no torque",
      "matched": True},
     {"aspect": "container",

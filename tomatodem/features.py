@@ -39,13 +39,19 @@ def moving_average(values: np.ndarray, window: int) -> np.ndarray:
     return (csum[hi] - csum[lo]) / (hi - lo)
 
 
-def find_force_peaks(displacement_m, force_N, smooth_m: float = SMOOTH_M, prominence: float = PROMINENCE):
-    """Indices of the prominent peaks and the smoothed force they were found on."""
+def smoothing_window(displacement_m, smooth_m: float = SMOOTH_M) -> int:
+    """Samples in the moving average: ``smooth_m`` of travel at the curve's median spacing."""
     x = np.asarray(displacement_m, float)
-    f = np.asarray(force_N, float)
     step = np.median(np.diff(x)) if x.size > 1 else 0.0
-    window = max(1, int(round(smooth_m / step))) if step > 0 else 1
-    smooth = moving_average(f, window)
+    return max(1, int(round(smooth_m / step))) if step > 0 else 1
+
+
+def find_force_peaks(displacement_m, force_N, smooth_m: float = SMOOTH_M, prominence: float = PROMINENCE,
+                     window: int | None = None):
+    """Indices of the prominent peaks and the smoothed force they were found on. ``window``
+    (samples) overrides the one ``smooth_m`` gives at the curve's own spacing."""
+    f = np.asarray(force_N, float)
+    smooth = moving_average(f, window or smoothing_window(displacement_m, smooth_m))
     top = smooth.max() if smooth.size else 0.0
     if top <= 0:
         return np.array([], int), smooth

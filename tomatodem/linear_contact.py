@@ -2,7 +2,7 @@
 
 YADE's ``Ip2_FrictMat_FrictMat_FrictPhys`` gives each contact k_n = 2 k_a k_b / (k_a + k_b) with
 k_i = E_i R_i, and k_s the same with k_i = E_i nu_i R_i, where R_1, R_2 are the contact geometry's
-reference radii: the two sphere radii, or on a facet (blade, anvil) the sphere's radius and the
+reference radii: the two sphere radii, or on the rig (blade, anvil) the sphere's radius and a
 facet's stand-in radius (``Ig2_Facet_Sphere_ScGeom``: 2 r, or 1e8 r with ``hertzian=True``).
 ``Law2_ScGeom_FrictPhys_CundallStrack`` then applies F_n = k_n delta and adds -k_s du to a shear force
 it turns with the contact, capped at mu F_n: no dashpot, no rolling spring. With k_s constant over a

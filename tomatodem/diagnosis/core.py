@@ -28,6 +28,7 @@ import numpy as np
 
 from ..effects import EFFECTS_CATALOG, MEASUREMENT, measured_curve, physical_only, with_effects
 from ..errors import CaseError
+from ..features import smoothing_window
 from ..runner.core import run_all
 from ..shear import PackingCache, shear_features, shear_request
 from ..solvers import backend
@@ -123,11 +124,16 @@ class Diagnosis:
     recalibration: Recalibration | None = None    # a physical winner's stiffness recalibration
 
 
-def make_target(measured, case, window_end_s: float, force_sd_N: float, time_sd_s: float, blocks: int = 10):
+# BIC differences below this are a tie: the report says so instead of ranking on round-off.
+BIC_TIE = 0.1
+
+
+def make_target(measured, case, window_end_s: float, force_sd_N: float, time_sd_s: float, blocks: int = 10,
+                model_window: int | None = None):
     speed = case.test.speed_m_s
     if measured.kind == "curve":
         return CurveTarget(measured, window_end_s, speed, blocks)
-    return PeaksTarget(measured, speed, force_sd_N, time_sd_s)
+    return PeaksTarget(measured, speed, force_sd_N, time_sd_s, model_window)
 
 
 def _effect_case(case, effect, value):
@@ -228,7 +234,8 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
     if isinstance(bare, str):
         raise CaseError("case", f"the model's own run failed: {bare}")
     recorded = measured_curve(*bare, declared, case.test.speed_m_s)
-    target = make_target(measured, case, recorded[0][-1], force_sd_N, time_sd_s, blocks)
+    target = make_target(measured, case, recorded[0][-1], force_sd_N, time_sd_s, blocks,
+                         model_window=smoothing_window(bare[0] * case.test.speed_m_s))
     baseline = target.predict(*recorded)
     fitter = _Fitter(sim, case, target, bare, recalibrate_on)
     fitter.add_runs(grid)
@@ -260,7 +267,13 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
     winner = next((c for c in found if c.accepted), None)
     for c in found:
         if c.accepted and c is not winner:
-            c.reason += f"; but {winner.name} explains the data better (lower BIC)"
+            if c.judged["delta_bic"] - winner.judged["delta_bic"] < BIC_TIE:
+                # Measured: a model with one peak fitted on the first measured peak's time is moved
+                # there by compliance and by an offset alike, so both predict the same peaks.
+                c.reason += (f"; ties with {winner.name} on BIC (the data do not tell them apart), "
+                             f"{winner.name} is taken as the one listed first")
+            else:
+                c.reason += f"; but {winner.name} explains the data better (lower BIC)"
 
     final_value, final_curve, final_prediction, diagnosed, recalibration = None, recorded, baseline, None, None
     if winner is not None:

@@ -26,11 +26,12 @@ COMPARED_FEATURES = ("first_peak_force_N", "first_peak_time_s", "max_force_N", "
                      "initial_slope_N_m", "work_J")
 
 
-def curve_features(time_s, force_N, speed_m_s: float) -> dict:
-    """Features of a recorded curve; crosshead travel = time x test speed."""
+def curve_features(time_s, force_N, speed_m_s: float, window: int | None = None) -> dict:
+    """Features of a recorded curve; crosshead travel = time x test speed. ``window``: the peak
+    finder's smoothing in samples, if not its 0.1 mm of this curve's own travel (``features``)."""
     t = np.asarray(time_s, float)
     table = pd.DataFrame({"time_s": t, "displacement_m": t * speed_m_s, "force_N": np.asarray(force_N, float)})
-    return features(table)
+    return features(table, window=window)
 
 
 class CurveTarget:
@@ -100,8 +101,15 @@ class CurveTarget:
 class PeaksTarget:
     kind = "peaks"
 
-    def __init__(self, measured: Measured, speed_m_s: float, force_sd_N: float, time_sd_s: float):
+    def __init__(self, measured: Measured, speed_m_s: float, force_sd_N: float, time_sd_s: float,
+                 model_window: int | None = None):
         self.speed = speed_m_s
+        # A recorded model curve keeps the model's samples one for one (measurement effects move
+        # times only), so its peaks are found with the smoothing window of the model's own travel:
+        # over crosshead travel the window would average a snap-back's samples, which all stand at
+        # one recorded time (measured: half the samples of the calibrated quick optimum through a
+        # 9,042 N/m machine, whose smoothed peak then read 24.67 N instead of its 28.97 N).
+        self.model_window = model_window
         self.measured_features = dict(measured.peaks)
         self.sd = {}
         for force, time in PEAK_FEATURES.values():
@@ -111,7 +119,7 @@ class PeaksTarget:
         self.noise_sd_N = force_sd_N
 
     def predict(self, time_s, force_N) -> dict:
-        return curve_features(time_s, force_N, self.speed)
+        return curve_features(time_s, force_N, self.speed, self.model_window)
 
     def z(self, prediction, part: str) -> np.ndarray:
         """Residuals in units of their measurement uncertainty; a missing peak counts as the

@@ -8,11 +8,14 @@ by a moment lets go up to check_every - 1 steps late. These tests pin down that 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from tomatodem.errors import CaseError
 from tomatodem.solvers import twobody_scenarios as tb
+from tomatodem.solvers.liggghts.twobody import run_two_particle as run_liggghts
 from tomatodem.solvers.yade.twobody import run_two_particle, write_deck
 
 pytestmark = pytest.mark.solver
@@ -47,6 +50,27 @@ def test_stress_check_interval_costs_at_most_its_steps_of_load(tmp_path):
 def test_force_limits_act_every_step_whatever_the_check_interval(tmp_path):
     # Tension alone breaks through YADE's own normalAdhesion, not through the Python check.
     assert abs(break_load_error("tension", "force", 50, tmp_path)) < 1e-3
+
+
+def breaking_step_force(result) -> np.ndarray:
+    """Force on the held particle in the step its bond broke, and that it held the step before."""
+    k = int(np.argmax(result.bonds_intact == 0))
+    assert k > 0 and result.bonds_intact[k - 1] == 1
+    return result.force_N[k, 0], result.force_N[k - 1, 0]
+
+
+def test_a_shear_break_applies_no_force_in_its_step_when_the_pass_runs_every_step(tmp_path):
+    # Pressed while it is sheared, so that YADE's law has something to apply as the bond fails:
+    # the spring's compression and the shear force capped at friction.
+    s = tb.to_break("shear", "force")
+    v = s.driven.velocity_m_s[1]
+    s = replace(s, name="break-shear-pressed", driven=replace(s.driven, velocity_m_s=(-0.5 * v, v, 0.0)))
+    own, held = breaking_step_force(run_two_particle(s, tmp_path / "k50", check_every=50))
+    assert own[0] < 0.5 * held[0] < 0.0                      # still pushed, by the spring's compression
+    assert 0.0 < own[1] < 0.6 * held[1]                      # the shear force, capped
+    taken_back, _ = breaking_step_force(run_two_particle(s, tmp_path / "k1", check_every=1))
+    liggghts, _ = breaking_step_force(run_liggghts(s, tmp_path / "liggghts"))
+    assert np.all(taken_back == 0.0) and np.all(liggghts == 0.0)
 
 
 def test_two_particle_deck_is_deterministic(tmp_path):

@@ -50,7 +50,9 @@ MATCHED = (
      "fix tomatodem/bond contact off), and Hertz-Mindlin in both once the bond breaks"),
     ("fidelity.yade_check_interval", 1,
      "the Python pass also turns a bond YADE broke in shear (left as a frictional contact with the bond's "
-     "stiffness) into a Hertz-Mindlin contact, and LIGGGHTS gives the pair its contact back the next step"),
+     "stiffness) into a Hertz-Mindlin contact, and LIGGGHTS gives the pair its contact back the next step; "
+     "run every step, it also takes back the force YADE's law applies in a shear break's own step (the "
+     "spring's compression and friction-capped shear), since LIGGGHTS's fix applies none"),
     ("fidelity.yade_facet_hertzian", True,
      "sphere on blade or anvil: LIGGGHTS's Hertz radius R* = r (a plane); YADE's rig by default 2r/3 (a facet's), 18 % softer"),
     ("bonds.damping_ratio", 0.0, "YADE's CohFrict law has no viscous bond damping (the YADE template refuses it)"),
@@ -113,6 +115,13 @@ MODEL_DIFFERENCES = (
     {"aspect": "bond damping",
      "liggghts": "optional viscous damping per bond mode (bonds.damping_ratio)",
      "yade": "none (refused)", "matched": True},
+    {"aspect": "a bond's breaking step",
+     "liggghts": "no bond force in the step a bond breaks (either limit); the pair's contact from the next step",
+     "yade": "a tension break: none; a shear break: CohFrict applies the spring's compression and the shear "
+             "force capped at friction once more. With fidelity.yade_check_interval = 1 the Python pass takes "
+             "that back in the same step (BondSet._take_back); at K > 1 the broken bond then stays a "
+             "frictional contact with the bond's normal spring for up to K - 1 steps",
+     "matched": True},
     {"aspect": "bond state integration",
      "liggghts": "all four springs incremental at the radius-split contact point on the centre line, "
                  "stored vectors turned with the bond (two reflections + Cayley turn about n)",

@@ -107,7 +107,7 @@ def test_the_matched_overrides_reach_both_decks(tmp_path):
     rolling = re.search(r"coefficientRollingFriction peratomtypepair 4 (.*)", lmp).group(1).split()
     restitution = re.search(r"coefficientRestitution peratomtypepair 4 (.*)", lmp).group(1).split()
     assert {float(v) for v in rolling} == {cmp.ROLLING_OFF} and {float(v) for v in restitution} == {1.0}
-    assert "criterion force" in lmp and "damping 0" in lmp
+    assert "criterion force" in lmp and "damping 0" in lmp and " point middle " in lmp
     py = decks["yade"]
     assert float(re.search(r"eta=([-+.e0-9]+)", py).group(1)) == cmp.ROLLING_OFF
     assert "STRESS_CRITERION = bool(0)" in py
@@ -119,7 +119,7 @@ def test_the_matched_overrides_reach_both_decks(tmp_path):
 def test_matched_linear_gives_both_decks_the_linear_law(tmp_path):
     matched, specimen, decks = mode_decks(tmp_path, "matched-linear", cmp.MATCHED_LINEAR)
     lmp = decks["liggghts"]
-    assert "criterion force" in lmp and "damping 0" in lmp
+    assert "criterion force" in lmp and "damping 0" in lmp and " point middle " in lmp
     # LIGGGHTS's springs are YADE's rule per type pair, undamped, with no rolling model; the container
     # walls (which YADE lacks) stay Hertz.
     laws = [line for line in lmp.splitlines() if line.startswith(("pair_style", "fix walls"))]

@@ -60,28 +60,14 @@ def relative(result, feature):
     return row["relative_pct"]
 
 
-# Measured on this stem (seeds 1, 2, 3; docs/compare.md), bonded pairs bond-only in both solvers, YADE's rig radius
-# matched, its rig convex polyhedra (one contact per sphere and piece) and, since 2026-12-17, no bond force in a
-# bond's breaking step in either solver.
-MEASURED = ("YADE - LIGGGHTS cut-peak force -7.59, -1.93, +0.32 % and displacement -5.18, -5.62, -1.26 % (seeds 1, 2, 3; "
-            "this test runs seed 1). Before YADE's breaking-step force was taken back (its law let a bond failing in "
-            "shear act once more) they were -5.36/+2.83/+2.43 % and -0.4/-1.1/+1.3 %: that one step raised YADE's peak "
-            "by 2-5 % on every seed. Neither the tangential spring's form (measured: YADE given LIGGGHTS's total form "
-            "on the rig's contacts -8.0 %, on every contact -9.1 %, seed 1) nor LIGGGHTS's edge contact (item 4) "
-            "accounts for the rest")
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=MEASURED)
 def test_matched_peak_force_and_displacement_agree_within_5_percent(matched):
+    # Measured (seeds 1, 2, 3; docs/compare.md): YADE - LIGGGHTS cut-peak force +0.39, -3.95, -2.76 % and
+    # displacement 0.0, -4.55, -2.88 %, once matched mode also gave LIGGGHTS's bonds YADE's contact point (the
+    # middle of the overlap or gap) and YADE's shear breaks LIGGGHTS's breaking step (no bond force). Before the
+    # contact point: -7.59/-1.93/+0.32 % and -5.18/-5.62/-1.26 %; before the breaking step as well:
+    # -5.36/+2.83/+2.43 % and -0.4/-1.1/+1.3 %.
     result, _ = matched
     assert abs(relative(result, "cut_peak_force_N")) <= TOLERANCE_PCT
-    assert abs(relative(result, "cut_peak_displacement_m")) <= TOLERANCE_PCT
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=MEASURED)
-def test_matched_peak_displacement_agrees_within_5_percent(matched):
-    # Alone, so that the day the displacement agrees and the force does not, the suite says so.
-    result, _ = matched
     assert abs(relative(result, "cut_peak_displacement_m")) <= TOLERANCE_PCT
 
 
@@ -93,7 +79,7 @@ def test_both_solvers_integrate_the_same_bonds_and_break_them_by_force_limits_on
         # only the force limits break bonds (matched mode turns separation breakage off).
         assert breaks[solver]["logged"] == breaks[solver]["from_bonds_intact"] > 0
         assert set(breaks[solver]["by_criterion"]) <= {"sigma", "tau", "sigma+tau"}
-    # Measured: 1,709 against 1,523 broken of 4,613 (seed 1); 2,087/2,195 and 1,814/1,675 (seeds 2, 3).
+    # Measured: 1,790 against 1,523 broken of 4,613 (seed 1: -14.9 %); 2,124/2,195 and 1,827/1,675 (seeds 2, 3).
     a, b = (breaks[s]["logged"] for s in cmp.SOLVERS)
     assert abs(b - a) <= 0.15 * a
 

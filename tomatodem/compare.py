@@ -53,6 +53,11 @@ MATCHED = (
      "stiffness) into a Hertz-Mindlin contact, and LIGGGHTS gives the pair its contact back the next step; "
      "run every step, it also takes back the force YADE's law applies in a shear break's own step (the "
      "spring's compression and friction-capped shear), since LIGGGHTS's fix applies none"),
+    ("fidelity.liggghts_bond_point", "middle",
+     "where a bond acts on the centre line: YADE's ScGeom in the middle of the overlap or gap, (d + r_a - r_b)/2 "
+     "from a; LIGGGHTS's fix by default split by radius, d r_a/(r_a + r_b). They differ across a gap between "
+     "unequal particles (epidermis on xylem: by 0.23 times the gap), and with it the lever of the bond force and "
+     "the shear a spin gives it"),
     ("fidelity.yade_facet_hertzian", True,
      "sphere on blade or anvil: LIGGGHTS's Hertz radius R* = r (a plane); YADE's rig by default 2r/3 (a facet's), 18 % softer"),
     ("bonds.damping_ratio", 0.0, "YADE's CohFrict law has no viscous bond damping (the YADE template refuses it)"),
@@ -122,11 +127,16 @@ MODEL_DIFFERENCES = (
              "that back in the same step (BondSet._take_back); at K > 1 the broken bond then stays a "
              "frictional contact with the bond's normal spring for up to K - 1 steps",
      "matched": True},
+    {"aspect": "bond contact point",
+     "liggghts": "on the centre line, split by radius: d r_a/(r_a + r_b) from a; fidelity.liggghts_bond_point = "
+                 "\"middle\": YADE's",
+     "yade": "ScGeom6D's: the middle of the overlap or gap, r_a - penetration/2 = (d + r_a - r_b)/2 from a",
+     "matched": True},
     {"aspect": "bond state integration",
-     "liggghts": "all four springs incremental at the radius-split contact point on the centre line, "
-                 "stored vectors turned with the bond (two reflections + Cayley turn about n)",
+     "liggghts": "all four springs incremental, stored vectors turned with the bond (two reflections + Cayley "
+                 "turn about n)",
      "yade": "CohFrict: normal force total form kn (unp - penetration); shear and moments incremental "
-             "(useIncrementalForm) at ScGeom6D's contact point r1 - penetration/2 from body 1",
+             "(useIncrementalForm), stored vectors turned by ScGeom6D's first-order rotation",
      "matched": False},
     {"aspect": "contact of two bonded particles that overlap",
      "liggghts": "the pair style's full Hertz-Mindlin acts besides the bond (as in EDEM): normal Hertz and "

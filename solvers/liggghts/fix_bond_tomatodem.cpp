@@ -2,7 +2,10 @@
 // with bonding"). Conventions, in the words the project's documentation uses:
 //
 // * Bond between particles a = tag[0] and b = tag[1]; n is the unit vector a -> b.
-// * Contact point c on the centre line, split by radius: c = x_a + d r_a/(r_a+r_b) n.
+// * Contact point c on the centre line, split by radius: c = x_a + d r_a/(r_a+r_b) n; with
+//   `point middle`, in the middle of the overlap or gap: c = x_a + (d + r_a - r_b)/2 n
+//   (Potyondy & Cundall's contact point, and YADE's ScGeom). The two coincide for touching
+//   particles and differ by (d - r_a - r_b)(1/2 - r_a/(r_a+r_b)) across a gap or overlap.
 //   Both particles receive the bond force at c (equal and opposite), so the force pair
 //   carries no net torque about any point and angular momentum is conserved.
 // * Stored elastic state is what b feels: F_n (scalar along n, negative in tension),
@@ -251,7 +254,7 @@ KERNEL WideVec turned_with_bond(const WideVec &v, const WideVec &n0_plus_n1, con
 // What the bond law needs of LANES bonds, one per lane, and what it gives back.
 struct BondLanes {
   WideVec d, dv, wa, wb;  // x_b - x_a (nearest image), v_b - v_a; spins of a and b
-  Wide frac_a, kn_a, ks_j, ks_a_dt, kn_j2_dt;  // ks_a_dt, kn_j2_dt: k_s A dt, k_n J/2 dt
+  Wide point_a, kn_a, ks_j, ks_a_dt, kn_j2_dt;  // point_a: BondGroup::point_a; ks_a_dt, kn_j2_dt: k_s A dt, k_n J/2 dt
   Wide c_normal, c_shear, c_twist, c_bend;  // damping coefficients, damped runs only
   Wide fn, mn;  // stored state: read, and written back when advancing
   WideVec ft, mt, n;
@@ -260,10 +263,10 @@ struct BondLanes {
 };
 
 // The bond law of DESIGN.md section 3 on every lane (conventions: top of this file).
-KERNEL void bond_law(BondLanes &s, double dt, bool advance, bool damped) {
+KERNEL void bond_law(BondLanes &s, double dt, bool advance, bool damped, bool middle) {
   const Wide len = root(dot(s.d, s.d));
   const WideVec n = (1.0 / len) * s.d;
-  const Wide la = len * s.frac_a, lb = len - la;  // |c - x_a|, |c - x_b|
+  const Wide la = middle ? 0.5 * len + s.point_a : len * s.point_a, lb = len - la;  // |c - x_a|, |c - x_b|
 
   // Velocity of b relative to a at c: v_b + w_b x (c - x_b) - v_a - w_a x (c - x_a),
   // with c - x_a = la n and c - x_b = -lb n, i.e. v_b - v_a - (lb w_b + la w_a) x n.
@@ -324,7 +327,7 @@ bool parse_positive_int(const std::string &s, long &out) {
 
 FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
     : Fix(lmp, narg, arg), slots_(0), intact_(0), placed_(false), criterion_(STRESS), damping_(0.0),
-      separation_(0.0), contact_(true), breaklog_(NULL), nbonds_(0), periodic_(false), verified_at_build_(-1),
+      separation_(0.0), contact_(true), middle_(false), breaklog_(NULL), nbonds_(0), periodic_(false), verified_at_build_(-1),
       excluded_at_build_(-1) {
   for (int t = 0; t < MAX_TYPES; t++) nbroken_type_[t] = 0;
 
@@ -355,6 +358,10 @@ FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
       if (val == "on") contact_ = true;
       else if (val == "off") contact_ = false;
       else error->all(FLERR, "fix tomatodem/bond: contact must be on or off");
+    } else if (std::strcmp(key, "point") == 0) {
+      if (val == "split") middle_ = false;
+      else if (val == "middle") middle_ = true;
+      else error->all(FLERR, "fix tomatodem/bond: point must be split or middle");
     } else if (std::strcmp(key, "breaklog") == 0) {
       logfile = arg[iarg + 1];
     } else {
@@ -544,7 +551,7 @@ void FixBondTomatodem::place_bonds() {
     bond_axis(i, j, n);
     set_lane(g.n, l, n);
     const double rsum = radius[i] + radius[j];
-    g.frac_a[l] = radius[i] / rsum;
+    g.point_a[l] = middle_ ? 0.5 * (radius[i] - radius[j]) : radius[i] / rsum;
     g.gap_max[l] = separation_ > 0.0 ? separation_ * rsum : HUGE_VAL;
     if (damping_ > 0.0) {
       const Params &p = params_[g.param[l]];
@@ -661,7 +668,7 @@ void FixBondTomatodem::check_local_indices() {
       set_lane(d.ft, m, lane(g.ft, l));
       set_lane(d.mt, m, lane(g.mt, l));
       set_lane(d.n, m, lane(g.n, l));
-      d.frac_a[m] = g.frac_a[l];
+      d.point_a[m] = g.point_a[l];
       d.gap_max[m] = g.gap_max[l];
       for (int e = 0; e < 2; e++) {
         d.tag[e][m] = g.tag[e][l];
@@ -775,7 +782,7 @@ inline __attribute__((always_inline)) void FixBondTomatodem::pass_groups() {
       s.ks_a_dt = c[2];
       s.kn_j2_dt = c[3];
     }
-    s.frac_a = g.frac_a;
+    s.point_a = g.point_a;
     s.fn = g.fn;
     s.mn = g.mn;
     s.ft = g.ft;
@@ -789,7 +796,7 @@ inline __attribute__((always_inline)) void FixBondTomatodem::pass_groups() {
       s.c_bend = c.bend;
     }
 
-    bond_law(s, dt, ADVANCE, DAMPED);
+    bond_law(s, dt, ADVANCE, DAMPED, middle_);
 
     int live = ~g.dead & ((1 << LANES) - 1);
     if (mask_bits(~(s.len > 0.0)) & live) error->all(FLERR, "fix tomatodem/bond: bonded atoms at the same position");

@@ -96,7 +96,7 @@ class FixBondTomatodem : public Fix {
     Wide fn, mn;
     V3<Wide> ft, mt;
     V3<Wide> n;       // unit vector tag[0] -> tag[1] at the previous step
-    Wide frac_a;      // r_a / (r_a + r_b): contact point distance from a, per unit length
+    Wide point_a;     // where c is: r_a / (r_a + r_b), |c - x_a| per unit length; `point middle`: (r_a - r_b)/2, |c - x_a| - d/2
     Wide gap_max;     // break when the centre distance exceeds this (m); inf: never
     int tag[2][LANES];
     // Local indices of tag[0], tag[1] when last looked up; checked against atom->tag after
@@ -141,6 +141,7 @@ class FixBondTomatodem : public Fix {
   double damping_;
   double separation_;  // break when distance > separation_ (r_a + r_b); 0: never
   bool contact_;       // bonded pairs also in the pair style's contact (EDEM); false: bond only
+  bool middle_;        // contact point in the middle of the overlap or gap (`point middle`), not split by radius
   FILE *breaklog_;
   int nbonds_;  // as read from the file
   int nbroken_type_[MAX_TYPES];

@@ -197,6 +197,10 @@ SCHEMA: dict[str, dict] = {
                                    integer=True),
         "yade_facet_hertzian": Flag("YADE's sphere-rig (blade, anvil) Hertz radius: true: R* = r, a sphere on a "
                                     "plane, as LIGGGHTS; false: 2r/3, what YADE's facets give"),
+        "liggghts_bond_point": Choice(("radius_split", "middle"), "where LIGGGHTS's bond fix puts a bond's contact "
+                                      "point on the centre line: radius_split: d r_a/(r_a + r_b) from a; middle: the "
+                                      "middle of the overlap or gap, (d + r_a - r_b)/2 from a, YADE's (its ScGeom) and "
+                                      "Potyondy & Cundall's; the same for touching particles"),
     },
 }
 

@@ -155,6 +155,7 @@ class LiggghtsTemplate:
             bonded=bonded, criterion=case.bonds.criterion, damping=case.bonds.damping_ratio,
             separation=case.bonds.contact_radius_factor if case.bonds.break_on_separation else 0.0,
             bonded_contact=case.bonds.contact_while_bonded,
+            bond_point_middle=case.fidelity.liggghts_bond_point == "middle",
             container=container_planes(rig),
             output_every=rig.output_every, thermo_every=max(rig.n_steps // 20, 1), n_steps=rig.n_steps,
         )

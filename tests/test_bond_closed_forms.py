@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from tomatodem.errors import CaseError
 from tomatodem.solvers import twobody_scenarios as tb
 from tomatodem.solvers.twobody_scenarios import run_two_particle
 
@@ -54,6 +55,31 @@ def test_shear_stiffness_is_ks_A(solver, tmp_path):
     # The shear force acts at the contact point, half a centre distance from particle 1.
     arm = s.contact_point_m[0]
     assert r.torque_N_m[-1, 0, 2] == pytest.approx(arm * drag_on_held[-1], rel=REL)
+
+
+# An epidermis particle on a xylem one (the stem's radii), bonded across a gap of half the smaller
+# radius: the two contact points lie 0.021 mm apart, 10 % of the arm.
+UNEQUAL = {"particle_radius_m": 1.875e-4, "radius2_m": 5.0e-4, "gap_m": 9.375e-5,
+           "bond": replace(tb.PAPER_BOND, radius_m=1.5e-4)}
+
+
+@pytest.mark.parametrize("solver,point", [("liggghts", "split"), ("liggghts", "middle"), ("yade", "middle")])
+def test_the_bond_acts_at_its_contact_point_between_unequal_spheres(solver, point, tmp_path):
+    s = replace(tb.shear(), **UNEQUAL, bond_point=point)
+    r1, r2 = s.radii_m
+    d = s.centre_distance_m
+    arm = {"split": d * r1 / (r1 + r2), "middle": 0.5 * (d + r1 - r2)}
+    assert arm["middle"] > 1.05 * arm["split"]
+    r = run_two_particle(solver, s, tmp_path)
+    drag_on_held = r.force_N[:, 0, 1]
+    assert through_origin_slope(r.position_m[:, 1, 1] - r.position_m[0, 1, 1], drag_on_held) == pytest.approx(
+        s.bond.ks_N_m3 * s.bond.area_m2, rel=REL)
+    assert r.torque_N_m[-1, 0, 2] == pytest.approx(arm[point] * drag_on_held[-1], rel=1e-3)
+
+
+def test_yade_refuses_a_contact_point_split_by_radius(tmp_path):
+    with pytest.raises(CaseError, match="bond_point"):
+        run_two_particle("yade", replace(tb.shear(), **UNEQUAL), tmp_path)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

@@ -26,6 +26,7 @@ import numpy as np
 Vec3 = tuple[float, float, float]
 
 CRITERIA = ("stress", "force")
+BOND_POINTS = ("split", "middle")
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,9 @@ class TwoParticleScenario:
     steps: int
     output_every: int          # steps between samples; step 0 is always sampled
     particle_radius_m: float = 3.75e-4
+    radius2_m: float | None = None     # particle 2's radius; None: the same as particle 1's
+    bond_point: str = "split"          # LIGGGHTS's contact point (fix keyword `point`): "split" by
+                                       # radius or "middle" of the gap; YADE's is always the middle
     density_kg_m3: float = 960.5
     gap_m: float = 5.0e-5
     damping_ratio: float = 0.0
@@ -89,18 +93,28 @@ class TwoParticleScenario:
     def __post_init__(self):
         if self.criterion not in CRITERIA:
             raise ValueError(f"criterion must be one of {CRITERIA}, got {self.criterion!r}")
+        if self.bond_point not in BOND_POINTS:
+            raise ValueError(f"bond_point must be one of {BOND_POINTS}, got {self.bond_point!r}")
         if self.steps < 1 or self.output_every < 1:
             raise ValueError("steps and output_every must be >= 1")
         if (self.carried is None) != (self.carried_steps == 0) or (self.carried and not self.driven):
             raise ValueError("a carried phase needs carried_steps >= 1 and a driven phase before it")
 
     @property
+    def radii_m(self) -> tuple[float, float]:
+        return self.particle_radius_m, self.particle_radius_m if self.radius2_m is None else self.radius2_m
+
+    @property
     def centre_distance_m(self) -> float:
-        return 2.0 * self.particle_radius_m + self.gap_m
+        return sum(self.radii_m) + self.gap_m
 
     @property
     def contact_point_m(self) -> Vec3:
-        return (0.5 * self.centre_distance_m, 0.0, 0.0)
+        """Where the bond acts (fix tomatodem/bond's conventions): split by radius, or the middle
+        of the gap; the same for equal spheres."""
+        r1, r2 = self.radii_m
+        d = self.centre_distance_m
+        return (0.5 * (d + r1 - r2) if self.bond_point == "middle" else d * r1 / (r1 + r2), 0.0, 0.0)
 
     @property
     def positions_m(self) -> tuple[Vec3, Vec3]:

@@ -28,13 +28,14 @@ def write_deck(scenario: TwoParticleScenario, workdir: Path) -> None:
         "liggghts/two_particle.lmp.j2",
         **kinematics_context(scenario),
         box=10.0 * scenario.centre_distance_m,
-        diameter=2.0 * scenario.particle_radius_m,
-        skin=0.5 * scenario.particle_radius_m,
+        diameters=[2.0 * r for r in scenario.radii_m],
+        skin=0.5 * min(scenario.radii_m),
         contact=CONTACT,
         criterion=_CRITERION_KEYWORD[scenario.criterion],
         broken_of_type=3 + b.bond_type,
         damping=scenario.damping_ratio,
         separation=scenario.separation_factor,
+        point_middle=scenario.bond_point == "middle",
     )
     (workdir / DECK).write_text(text)
 

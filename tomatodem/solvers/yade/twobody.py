@@ -16,9 +16,13 @@ from .profile import PROFILE, SCRIPT
 def write_deck(scenario: TwoParticleScenario, workdir: Path, check_every: int = 1) -> None:
     if scenario.damping_ratio:
         raise CaseError("bonds.damping_ratio", "YADE's CohFrict law has no viscous bond damping; use 0")
+    r1, r2 = scenario.radii_m
+    if scenario.bond_point == "split" and r1 != r2:
+        raise CaseError("bond_point", "YADE's bond acts in the middle of the gap (its ScGeom6D); use \"middle\" "
+                        "for unequal spheres")
     b = scenario.bond
-    parting = scenario.separation_factor * 2.0 * scenario.particle_radius_m
-    write_bond_table(workdir / "bonds.npy", bond_table(np.array([[0, 1]]), 2.0 * scenario.particle_radius_m, b.bond_type, b.kn_N_m3, b.ks_N_m3,
+    parting = scenario.separation_factor * (r1 + r2)
+    write_bond_table(workdir / "bonds.npy", bond_table(np.array([[0, 1]]), r1 + r2, b.bond_type, b.kn_N_m3, b.ks_N_m3,
                                                        b.sigma_max_Pa, b.tau_max_Pa, b.radius_m,
                                                        parting_distance_m=parting))
     text = render(
@@ -27,7 +31,7 @@ def write_deck(scenario: TwoParticleScenario, workdir: Path, check_every: int = 
         stress_criterion=int(scenario.criterion == "stress"),
         check_every=check_every,
         bonded_contact=1,
-        radius=scenario.particle_radius_m,
+        radii=scenario.radii_m,
     )
     (workdir / SCRIPT).write_text(text)
 

@@ -5,8 +5,9 @@ SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-# Debian's python3.11 runs the YADE scripts (the venv's interpreter cannot import yade).
-APT_PACKAGES := liggghts libliggghts-dev libopenmpi-dev openmpi-bin yade python3.11 python3-vtk9 g++ make
+# Debian's python3.11 runs the YADE scripts (the venv's interpreter cannot import yade);
+# valgrind: the cache simulation of benchmarks/bench_memory.py.
+APT_PACKAGES := liggghts libliggghts-dev libopenmpi-dev openmpi-bin yade python3.11 python3-vtk9 g++ make valgrind
 LAUNCHER := build/liggghts-tomatodem
 JOBS ?= $(shell nproc)
 

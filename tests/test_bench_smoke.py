@@ -34,6 +34,17 @@ def test_scaling_benchmark_prints_the_fitted_exponent():
     assert "fit: cost per step" in out and "particles^" in out
 
 
+def test_memory_benchmark_prints_the_latency_curve_and_cache_counts():
+    out = run_quick("bench_memory.py")
+    assert "usable cache: about" in out
+    rows = [line.split() for line in out.splitlines() if line.split()[:1] in (["2"], ["4"])]
+    assert len(rows) == 2
+    for row in rows:
+        instructions, misses_small, misses_large = float(row[2]), float(row[4]), float(row[5])
+        # A 32 MB cache holds a 4 mm deck whole; a 0.5 MB one does not.
+        assert instructions > 1000 and misses_small > 1.0 > misses_large
+
+
 def test_campaign_benchmark_projects_both_fidelities():
     out = run_quick("bench_campaign.py")
     for fidelity in ("paper", "quick"):

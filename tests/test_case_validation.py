@@ -10,6 +10,7 @@ import pytest
 
 from tomatodem.case import BUILTIN_DIR, Case, dump_toml, load_case
 from tomatodem.case.factors import FACTORS, case_at, to_coded, to_natural
+from tomatodem.errors import CaseError
 
 TOMATODEM = Path(sys.executable).with_name("tomatodem")
 BASE = tomllib.loads((BUILTIN_DIR / "paper-enhanced.toml").read_text())
@@ -132,3 +133,12 @@ def test_the_linear_law_refuses_rolling_friction_it_would_not_apply():
     case = load_case("paper-enhanced").with_values({**undamped, "contact.stem_stem.rolling_friction": 0.0,
                                                     "contact.stem_steel.rolling_friction": 0.0})
     assert case.contact.law == "linear"
+
+
+def test_a_fillet_too_short_an_arc_for_liggghts_is_refused_with_the_least_radius():
+    # A 175 degree edge turns by 5 degrees: at 50 um the arc is 4.4 um, under the 10 um LIGGGHTS needs.
+    with pytest.raises(CaseError) as err:
+        load_case("paper-enhanced").with_values({"blade.edge_angle_deg": 175.0, "blade.edge_radius_m": 5e-5})
+    assert err.value.field == "blade.edge_radius_m"
+    assert "at least 0.000115 m for a 175 degree edge" in err.value.message
+    load_case("paper-enhanced").with_values({"blade.edge_angle_deg": 175.0, "blade.edge_radius_m": 1.2e-4})

@@ -163,14 +163,16 @@ def test_synth_is_seeded_and_refuses_unknown_effects(bench):
     assert err.value.field == "effect"
 
 
-def test_a_candidate_whose_runs_fail_is_left_out_with_the_reason(bench, tmp_path):
-    # Debian's LIGGGHTS aborts on the rounded edge of a blunt (150 degree) blade below about
-    # 0.2 mm of radius (measured: 50 and 100 um abort, 225 and 400 um run; the case's 50 um floor
-    # was measured on the 30 degree blade), so blade_edge's grid of 3 loses its first run.
+def test_a_candidate_whose_grid_cannot_all_run_is_left_out_with_the_reason(bench, tmp_path):
+    # On a nearly flat (175 degree) blade the rounded edge is a short arc: at blade_edge's 50 um it
+    # would be 4.4 um long, which Debian's LIGGGHTS aborts on (tomatodem/rig.py), so the case rules
+    # refuse that grid point and blade_edge's grid of 3 loses its first run.
     blunt = tmp_path / "blunt.toml"
-    blunt.write_text(load_case(TINY_CASE).with_values({"blade.edge_angle_deg": 150.0}).to_toml())
+    blunt.write_text(load_case(TINY_CASE).with_values({"blade.edge_angle_deg": 175.0}).to_toml())
     peaks = Path(__file__).resolve().parent.parent / "reference" / "measured" / "fig9_physical_peaks.csv"
     s = diagnose(bench, peaks, "failing", candidates=("blade_edge",), case=blunt, extra=("--grid-points", 3))
     assert "blade_edge" in s["skipped"]
-    assert "1 of its 3 runs failed" in s["skipped"]["blade_edge"] and "edge_radius_m = 5e-05" in s["skipped"]["blade_edge"]
+    why = s["skipped"]["blade_edge"]
+    assert "1 of its 3 runs failed or were refused" in why and "edge_radius_m = 5e-05" in why
+    assert "blade.edge_radius_m" in why and "175 degree edge" in why
     assert s["winner"] is None and not s["ranking"]

@@ -134,3 +134,15 @@ def test_same_case_and_seed_give_the_same_decks_and_the_same_result(tmp_path):
     for name in ("deck.lmp", "particles.data", "bonds.txt", "blade.stl", "anvil.stl", "run.json",
                  "history.txt", "breaks.csv"):
         assert (folders[0] / name).read_bytes() == (folders[1] / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("angle_deg", [120.0, 150.0])
+def test_a_blunt_blade_with_a_short_fillet_runs(tmp_path, angle_deg):
+    # At 50 um these fillets were cut into 8 segments of 6.5 and 3.3 um, and Debian's LIGGGHTS aborted,
+    # without a message, while setting the mesh up; now 5 and 2 segments of 10.5 and 13 um.
+    case = load_case("paper-enhanced").with_values({"fidelity.segment_length_m": 2e-3, "test.stroke_m": 2e-4,
+                                                    "blade.edge_angle_deg": angle_deg, "blade.edge_radius_m": 5e-5})
+    (result,) = run_all(tmp_path, [shear_request(case, "liggghts", PackingCache(tmp_path).specimen(case))], jobs=1,
+                        features=shear_features, progress=False)
+    assert result.ok, result.reason
+    assert len(TEMPLATE.read(result.folder).table) > 10

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from tomatodem.rig import anvil_triangles, blade_profile, blade_triangles, fillet, quad_triangles, write_stl
+from tomatodem.rig import (MIN_ARC_SEGMENT_M, anvil_triangles, blade_profile, blade_triangles, fillet,
+                           quad_triangles, write_stl)
 from tomatodem.timestep import bond_spring_step, rayleigh_step
 
 
@@ -52,6 +53,18 @@ def test_rounded_blade_is_lowest_at_zero_and_blunter():
     blunt = blade_profile(1e-3, 30.0, 0.1e-3, 10e-3)
     assert blunt[:, 1].min() == pytest.approx(0.0)
     assert len(blunt) > len(sharp)
+
+
+@pytest.mark.parametrize("angle_deg,radius_m,segments", [(30.0, 5e-5, 8), (120.0, 5e-5, 5), (150.0, 5e-5, 2),
+                                                        (170.0, 1e-4, 1), (180.0, 5e-5, 7)])
+def test_a_fillet_arc_is_cut_into_segments_no_shorter_than_liggghts_runs(angle_deg, radius_m, segments):
+    # The arc turns by 180 - angle degrees (90 at each corner of a flat blade) and is cut into at most 8
+    # pieces, fewer where 8 would be shorter than MIN_ARC_SEGMENT_M (120 degrees at 50 um: 52 um of arc).
+    profile = blade_profile(1e-3, angle_deg, radius_m, 10e-3)
+    lengths = np.linalg.norm(np.diff(profile, axis=0), axis=1)
+    assert lengths.min() >= MIN_ARC_SEGMENT_M
+    corners = 2 if angle_deg == 180.0 else 1
+    assert len(profile) == len(blade_profile(1e-3, angle_deg, 0.0, 10e-3)) + corners * segments
 
 
 def test_quad_triangles_cover_the_area():

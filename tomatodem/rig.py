@@ -22,11 +22,30 @@ SLOT_BELOW_STROKE_M = 2.0e-3
 BOX_MARGIN_M = 2.0e-3
 MAX_TRIANGLE_EDGE_M = 2.0e-3
 ARC_SEGMENTS = 8
+# Debian's LIGGGHTS 3.8.0 aborts without a message while setting up a blade whose fillet has
+# segments of 8.5 um or less (measured on a 120 degree edge: 7.2, 7.85 and 8.5 um abort, 9.16 um
+# runs; a flat blade's 9.8 um and a 30 degree edge's 16 um run), so an arc gets fewer segments
+# rather than shorter ones, and one shorter than this is refused (tomatodem/case/validate.py).
+MIN_ARC_SEGMENT_M = 1.0e-5
+
+
+def corner_turn_rad(edge_angle_deg: float) -> float:
+    """How far the blade profile turns at each filleted corner: the bevel's edge turns by
+    180 degrees less the included angle; a flat blade (180) has two right-angled corners."""
+    return math.pi / 2 if edge_angle_deg >= 180.0 else math.pi - math.radians(edge_angle_deg)
+
+
+def arc_segments(radius: float, turn_rad: float) -> int:
+    """Segments of a fillet arc: ARC_SEGMENTS, fewer where that would make them shorter than
+    MIN_ARC_SEGMENT_M (0 when even one would be)."""
+    return min(ARC_SEGMENTS, int(radius * turn_rad / MIN_ARC_SEGMENT_M))
 
 
 def fillet(points: np.ndarray, index: int, radius: float, segments: int = ARC_SEGMENTS) -> np.ndarray:
     """Replace the corner ``points[index]`` of a 2-D polyline by a circular arc of ``radius``
-    tangent to both of its segments."""
+    tangent to both of its segments, in ``segments`` pieces."""
+    if segments < 1:
+        raise ValueError("a fillet needs at least one segment")
     p, a, b = points[index], points[index - 1], points[index + 1]
     u = (a - p) / np.linalg.norm(a - p)
     v = (b - p) / np.linalg.norm(b - p)
@@ -58,8 +77,9 @@ def blade_profile(thickness: float, edge_angle_deg: float, edge_radius: float, h
         pts = np.array([[-half_t, height], [-half_t, bevel], [0.0, 0.0], [half_t, bevel], [half_t, height]])
         corners = [2]
     if edge_radius > 0:
+        segments = arc_segments(edge_radius, corner_turn_rad(edge_angle_deg))
         for index in corners:
-            pts = fillet(pts, index, edge_radius)
+            pts = fillet(pts, index, edge_radius, segments)
     pts[:, 1] -= pts[:, 1].min()
     return pts
 

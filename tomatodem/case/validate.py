@@ -7,10 +7,12 @@ refused too: a misspelt field silently falling back to a default is how calibrat
 from __future__ import annotations
 
 from ..errors import CaseError
+from ..rig import MIN_ARC_SEGMENT_M, corner_turn_rad
 from .schema import BOND_TYPE_FIELDS, LAYER_FIELDS, LAYER_ORDER, MODEL_LAYERS, SCHEMA
 
-# Measured: Debian's LIGGGHTS 3.8.0 aborts without a message on a blade filleted at 2, 10 or
-# 20 um and runs at 50 um; far below the particles, a finer rounding is a sharp edge anyway.
+# Far below the particles (0.375 mm and up) a finer rounding is a sharp edge anyway. (LIGGGHTS
+# aborted on 30 degree edges filleted at 2, 10 and 20 um: their arcs' segments were under 9 um,
+# which tomatodem/rig.py now avoids; an arc too short even for one is refused below.)
 MIN_EDGE_RADIUS_M = 5e-5
 
 # Relative tolerance for "the outermost layer ends at the stem surface".
@@ -166,7 +168,14 @@ def _cross_checks(case: dict) -> None:
     blade = case["blade"]
     if 0.0 < blade["edge_radius_m"] < MIN_EDGE_RADIUS_M:
         raise CaseError("blade.edge_radius_m", f"expected 0 (sharp) or at least {MIN_EDGE_RADIUS_M:g} m "
-                                               f"(Debian's LIGGGHTS aborts on finer fillets), got {blade['edge_radius_m']:g}")
+                                               f"(a finer rounding is a sharp edge to the stem's particles), got {blade['edge_radius_m']:g}")
+    turn = corner_turn_rad(blade["edge_angle_deg"])
+    if 0.0 < blade["edge_radius_m"] * turn < MIN_ARC_SEGMENT_M:
+        least = max(MIN_EDGE_RADIUS_M, MIN_ARC_SEGMENT_M / turn)
+        raise CaseError("blade.edge_radius_m", f"expected 0 (sharp) or at least {least:.3g} m for a "
+                                               f"{blade['edge_angle_deg']:g} degree edge (its fillet would be an arc under "
+                                               f"{MIN_ARC_SEGMENT_M:g} m, which Debian's LIGGGHTS aborts on), "
+                                               f"got {blade['edge_radius_m']:g}")
     if blade["edge_radius_m"] > blade["thickness_m"] / 2:
         raise CaseError("blade.edge_radius_m", f"expected at most half the blade thickness, {blade['thickness_m'] / 2:g} m, got {blade['edge_radius_m']:g}")
     if blade["width_m"] < case["stem"]["diameter_m"]:

@@ -75,16 +75,28 @@ class Simulator:
     def curves(self, cases: list) -> list[tuple[np.ndarray, np.ndarray] | str]:
         """The simulated (time_s, force_N) of each case, before any measurement effect; for a
         run that failed, the runner's reason instead (a candidate's value can be beyond what
-        the solver survives: damped bonds at the re-centred stiffness lose atoms)."""
+        the solver survives: damped bonds at the re-centred stiffness lose atoms), or the case
+        rules' if they refuse it once its physical effects are applied (a blunt blade's fillet
+        too short an arc for LIGGGHTS)."""
         if not cases:
             return []
-        requests = self.requests(cases)
-        results = run_all(self.store, requests, jobs=self.jobs, features=shear_features, progress=self.progress,
-                          allow_failed=True)
-        self.requested.update(r.run_id for r in results)
-        self.ran.update(r.run_id for r in results if not r.from_store)
+        requests, refused = [], {}
+        for k, case in enumerate(cases):
+            try:
+                requests += self.requests([case])
+            except CaseError as exc:
+                refused[k] = f"refused: {exc}"
+        results = iter(run_all(self.store, requests, jobs=self.jobs, features=shear_features,
+                               progress=self.progress, allow_failed=True))
         out = []
-        for r in results:
+        for k in range(len(cases)):
+            if k in refused:
+                out.append(refused[k])
+                continue
+            r = next(results)
+            self.requested.add(r.run_id)
+            if not r.from_store:
+                self.ran.add(r.run_id)
             if not r.ok:
                 out.append(r.reason or "failed")
                 continue
@@ -244,7 +256,7 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
     for e in physical:
         if e.name in fitter.failed:
             values = ", ".join(f"{v:.3g}" for v, _ in fitter.failed[e.name])
-            skipped[e.name] = (f"{len(fitter.failed[e.name])} of its {grid_points} runs failed "
+            skipped[e.name] = (f"{len(fitter.failed[e.name])} of its {grid_points} runs failed or were refused "
                                f"({e.fit} = {values}): {fitter.failed[e.name][0][1]}")
     physical = [e for e in physical if e.name not in skipped]
 

@@ -65,8 +65,8 @@ EFFECTS_CATALOG: dict[str, Effect] = {e.name: e for e in (
                   "little change before the first peak"),
     Effect(
         "blade_edge", PHYSICAL,
-        # From 50 um: LIGGGHTS aborts on the fillet's mesh at 20 um and below (measured here), and
-        # a rounding far below the smallest particle is a sharp edge to the stem anyway.
+        # From 50 um, the case's floor: a rounding far below the smallest particle is a sharp edge
+        # to the stem. On a blunt blade the case rules may refuse the low end (tomatodem/rig.py).
         {"edge_radius_m": Num(5e-5, 0.01, "m", "rounding radius of the blade edge (bluntness)")},
         fit="edge_radius_m", search=(5e-5, 4e-4), maps_onto="blade.edge_radius_m",
         signature="a blunt edge crushes before it cuts: a later, higher first peak and a steeper rise"),

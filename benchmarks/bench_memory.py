@@ -80,8 +80,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-memory-") as tmp:
         folder = Path(tmp)
         curve = latency_curve(args.sizes_mb, folder)
-        decks = [write_deck(folder, f"{length * 1e3:g}mm", segment_case(length), specimen_of(segment_case(length)),
-                            args.steps) for length in args.lengths]
+        cases = [segment_case(length) for length in args.lengths]
+        decks = [write_deck(folder, f"{length * 1e3:g}mm", case, specimen_of(case), args.steps)
+                 for length, case in zip(args.lengths, cases)]
         jobs = [(d, kind, mb) for d in decks for kind in ("long", "short") for mb in args.llc_mb]
         with ThreadPoolExecutor(max_workers=2) as pool:  # one valgrind per core
             counts = list(pool.map(lambda job: cachegrind(getattr(job[0], job[1]), job[2]), jobs))

@@ -254,7 +254,9 @@ KERNEL WideVec turned_with_bond(const WideVec &v, const WideVec &n0_plus_n1, con
 // What the bond law needs of LANES bonds, one per lane, and what it gives back.
 struct BondLanes {
   WideVec d, dv, wa, wb;  // x_b - x_a (nearest image), v_b - v_a; spins of a and b
-  Wide point_a, kn_a, ks_j, ks_a_dt, kn_j2_dt;  // point_a: BondGroup::point_a; ks_a_dt, kn_j2_dt: k_s A dt, k_n J/2 dt
+  // point_a: where c is. r_a / (r_a + r_b), |c - x_a| per unit length; with `point middle`
+  // (r_a - r_b)/2, |c - x_a| - d/2. ks_a_dt, kn_j2_dt: k_s A dt, k_n J/2 dt.
+  Wide point_a, kn_a, ks_j, ks_a_dt, kn_j2_dt;
   Wide c_normal, c_shear, c_twist, c_bend;  // damping coefficients, damped runs only
   Wide fn, mn;  // stored state: read, and written back when advancing
   WideVec ft, mt, n;
@@ -462,12 +464,8 @@ void FixBondTomatodem::read_bond_file(const char *path) {
       p.inv_area = 1.0 / area;
       p.twist_stress = rb / polar;
       p.bend_stress = 2.0 * rb / polar;
+      p.point_a = p.gap_max = 0.0;  // set with the radii
       params_.push_back(p);
-      LaneParams q;
-      q.law = Wide{p.kn_a, p.ks_j, 0.0, 0.0};  // k_s A dt, k_n J/2 dt: set each pass, from the run's time step
-      q.strength = Wide{p.inv_area, p.bend_stress, p.twist_stress, p.sigma_max};
-      q.tau_max = p.tau_max;
-      lane_params_.push_back(q);
     }
     const size_t k = slots_++;
     const int l = k % LANES;
@@ -477,10 +475,13 @@ void FixBondTomatodem::read_bond_file(const char *path) {
       std::memset(&g, 0, sizeof g);
       g.dead = (1 << LANES) - 1;
       groups_.push_back(g);
+      BondTags t;
+      std::memset(&t, 0, sizeof t);
+      tags_.push_back(t);
     }
     BondGroup &g = groups_.back();
-    g.tag[0][l] = id1;
-    g.tag[1][l] = id2;
+    tags_.back().tag[0][l] = id1;
+    tags_.back().tag[1][l] = id2;
     g.param[l] = slot.first->second;
     g.dead &= ~(1 << l);
   }
@@ -537,22 +538,35 @@ double FixBondTomatodem::bond_axis(int i, int j, Vec3 &n) {
 }
 
 // Bonds start unstressed in the geometry of the first run, whatever their gap. Radii and
-// masses do not change during a run, so what depends on them alone is worked out here once.
+// masses do not change during a run, so what depends on them alone is worked out here once:
+// the contact point and separation limit go into the bond's Params record, one record per
+// distinct (bond-file values, r_a, r_b).
 void FixBondTomatodem::place_bonds() {
   if (placed_) return;
   periodic_ = domain->xperiodic || domain->yperiodic || domain->zperiodic;
   double *radius = atom->radius, *rmass = atom->rmass;
   if (damping_ > 0.0) damping_groups_.resize(groups_.size());
+  const std::vector<Params> from_file(params_);
+  params_.clear();
+  std::map<std::pair<int, std::pair<double, double> >, int> record;
   for (size_t k = 0; k < slots_; k++) {
     BondGroup &g = groups_[k / LANES];
+    const BondTags &t = tags_[k / LANES];
     const int l = k % LANES;
-    const int i = g.local[0][l] = local_index(g.tag[0][l]), j = g.local[1][l] = local_index(g.tag[1][l]);
+    const int i = g.local[0][l] = local_index(t.tag[0][l]), j = g.local[1][l] = local_index(t.tag[1][l]);
     Vec3 n;
     bond_axis(i, j, n);
     set_lane(g.n, l, n);
-    const double rsum = radius[i] + radius[j];
-    g.point_a[l] = middle_ ? 0.5 * (radius[i] - radius[j]) : radius[i] / rsum;
-    g.gap_max[l] = separation_ > 0.0 ? separation_ * rsum : HUGE_VAL;
+    const std::pair<std::map<std::pair<int, std::pair<double, double> >, int>::iterator, bool> slot = record.insert(
+        std::make_pair(std::make_pair(g.param[l], std::make_pair(radius[i], radius[j])), static_cast<int>(params_.size())));
+    if (slot.second) {
+      Params p = from_file[g.param[l]];
+      const double rsum = radius[i] + radius[j];
+      p.point_a = middle_ ? 0.5 * (radius[i] - radius[j]) : radius[i] / rsum;
+      p.gap_max = separation_ > 0.0 ? separation_ * rsum : HUGE_VAL;
+      params_.push_back(p);
+    }
+    g.param[l] = slot.first->second;
     if (damping_ > 0.0) {
       const Params &p = params_[g.param[l]];
       const double meff = rmass[i] * rmass[j] / (rmass[i] + rmass[j]);
@@ -566,7 +580,23 @@ void FixBondTomatodem::place_bonds() {
       c.bend[l] = 2.0 * damping_ * std::sqrt(ieff * p.kn_j2);
     }
   }
+  // Padding lanes keep record 0, which exists whenever a group does.
+  set_lane_params();
   placed_ = true;
+}
+
+// What the pass reads of params_, as rows to transpose into lanes. k_s A dt and k_n J/2 dt
+// are set at each pass, from the run's time step.
+void FixBondTomatodem::set_lane_params() {
+  lane_params_.clear();
+  for (size_t r = 0; r < params_.size(); r++) {
+    const Params &p = params_[r];
+    LaneParams q;
+    q.law = Wide{p.kn_a, p.ks_j, 0.0, 0.0};
+    q.strength = Wide{p.inv_area, p.bend_stress, p.twist_stress, p.sigma_max};
+    q.limits = Wide{p.tau_max, p.point_a, p.gap_max, 0.0};
+    lane_params_.push_back(q);
+  }
 }
 
 void FixBondTomatodem::setup(int) {
@@ -606,11 +636,12 @@ void FixBondTomatodem::exclude_bonded_pairs() {
   ends.reserve(2 * intact_);
   for (size_t k = 0; k < slots_; k++) {
     const BondGroup &g = groups_[k / LANES];
+    const BondTags &t = tags_[k / LANES];
     const int l = k % LANES;
     if (g.dead >> l & 1) continue;  // broke since the last compaction: its pair is a contact again
-    const int i = local_index(g.tag[0][l]), j = local_index(g.tag[1][l]);
-    ends.push_back(std::make_pair(i, g.tag[1][l]));
-    ends.push_back(std::make_pair(j, g.tag[0][l]));
+    const int i = local_index(t.tag[0][l]), j = local_index(t.tag[1][l]);
+    ends.push_back(std::make_pair(i, t.tag[1][l]));
+    ends.push_back(std::make_pair(j, t.tag[0][l]));
     partner_start_[i + 1]++;
     partner_start_[j + 1]++;
   }
@@ -655,23 +686,23 @@ void FixBondTomatodem::check_local_indices() {
   size_t out = 0;
   for (size_t k = 0; k < slots_; k++) {
     BondGroup &g = groups_[k / LANES];
+    const BondTags &t = tags_[k / LANES];
     const int l = k % LANES;
     if (g.dead >> l & 1) continue;
     // The tag check catches sorting and exchange alike (tags are unique among the nlocal atoms).
     for (int e = 0; e < 2; e++)
-      if (g.local[e][l] >= nlocal || tag[g.local[e][l]] != g.tag[e][l]) g.local[e][l] = local_index(g.tag[e][l]);
+      if (g.local[e][l] >= nlocal || tag[g.local[e][l]] != t.tag[e][l]) g.local[e][l] = local_index(t.tag[e][l]);
     if (out != k) {
       BondGroup &d = groups_[out / LANES];
+      BondTags &dt = tags_[out / LANES];
       const int m = out % LANES;
       d.fn[m] = g.fn[l];
       d.mn[m] = g.mn[l];
       set_lane(d.ft, m, lane(g.ft, l));
       set_lane(d.mt, m, lane(g.mt, l));
       set_lane(d.n, m, lane(g.n, l));
-      d.point_a[m] = g.point_a[l];
-      d.gap_max[m] = g.gap_max[l];
       for (int e = 0; e < 2; e++) {
-        d.tag[e][m] = g.tag[e][l];
+        dt.tag[e][m] = t.tag[e][l];
         d.local[e][m] = g.local[e][l];
       }
       d.param[m] = g.param[l];
@@ -689,6 +720,7 @@ void FixBondTomatodem::check_local_indices() {
   }
   slots_ = intact_ = out;
   groups_.resize((out + LANES - 1) / LANES);
+  tags_.resize(groups_.size());
   if (damped) damping_groups_.resize(groups_.size());
   // Padding lanes point at atom 0 (there is one: a group exists only with intact bonds).
   for (size_t k = out; k < groups_.size() * LANES; k++) {
@@ -782,7 +814,12 @@ inline __attribute__((always_inline)) void FixBondTomatodem::pass_groups() {
       s.ks_a_dt = c[2];
       s.kn_j2_dt = c[3];
     }
-    s.point_a = g.point_a;
+    Wide limits[LANES];  // tau_max, point_a, gap_max
+    {
+      const Wide *const rows[LANES] = {&p[0]->limits, &p[1]->limits, &p[2]->limits, &p[3]->limits};
+      transpose(rows, limits);
+      s.point_a = limits[1];
+    }
     s.fn = g.fn;
     s.mn = g.mn;
     s.ft = g.ft;
@@ -810,21 +847,21 @@ inline __attribute__((always_inline)) void FixBondTomatodem::pass_groups() {
       Wide c[LANES];
       transpose(rows, c);
       const Wide inv_area = c[0], bend_stress = c[1], twist_stress = c[2], sigma_max = c[3];
-      const Wide tau_max = {p[0]->tau_max, p[1]->tau_max, p[2]->tau_max, p[3]->tau_max};
+      const Wide tau_max = limits[0];
       Wide sigma = -s.fn * inv_area, tau = s.ft_len * inv_area;
       if (criterion_ == STRESS) {
         sigma = sigma + s.mt_len * bend_stress;
         tau = tau + magnitude(s.mn) * twist_stress;
       }
       const int by_sigma = mask_bits(sigma > sigma_max), by_tau = mask_bits(tau > tau_max);
-      const int by_gap = mask_bits(s.len > g.gap_max);
+      const int by_gap = mask_bits(s.len > limits[2]);
       const int broken = (by_sigma | by_tau | by_gap) & live;
       if (broken) {
         EACH_LANE {
           if (!(broken >> l & 1)) continue;
           const int m = 1 << l;
           nbroken_type_[params_[g.param[l]].type - 1]++;
-          log_break(g.param[l], g.tag[0][l], g.tag[1][l], load(x + a[l]) + s.la[l] * lane(s.n, l), sigma[l], tau[l],
+          log_break(g.param[l], tags_[k].tag[0][l], tags_[k].tag[1][l], load(x + a[l]) + s.la[l] * lane(s.n, l), sigma[l], tau[l],
                     by_sigma & by_tau & m ? "sigma+tau" : by_sigma & m ? "sigma" : by_tau & m ? "tau" : "separation");
         }
         // Without contact, the pair's Hertz contact comes back at the next neighbour build.
@@ -838,7 +875,7 @@ inline __attribute__((always_inline)) void FixBondTomatodem::pass_groups() {
     EACH_LANE {
       if (!(live >> l & 1)) continue;
 #ifdef TOMATODEM_CHECK_VERIFY
-      if (tag[a[l] / 3] != g.tag[0][l] || tag[b[l] / 3] != g.tag[1][l]) error->all(FLERR, "UNVERIFIED STALE INDEX");
+      if (tag[a[l] / 3] != tags_[k].tag[0][l] || tag[b[l] / 3] != tags_[k].tag[1][l]) error->all(FLERR, "UNVERIFIED STALE INDEX");
 #endif
       add_to(f + b[l], force.xy[l], force.z[l]);
       subtract_from(f + a[l], force.xy[l], force.z[l]);

@@ -68,9 +68,11 @@ class FixBondTomatodem : public Fix {
   };
 
  private:
-  // Constants shared by every bond with the same line in the bond file (type, k_n, k_s,
-  // strengths, R_b): a specimen has a handful of these, so the table stays in L1 while
-  // the bond list streams past.
+  // Constants shared by every bond with the same values in the bond file (type, k_n, k_s,
+  // strengths, R_b) and the same two radii: a specimen with one particle size per layer has
+  // a handful of these, so the table stays in L1 while the bond list streams past. (Each
+  // distinct (values, r_a, r_b) is one record, so a specimen with many sizes makes the table
+  // longer and its reads scattered; the results do not depend on it.)
   struct Params {
     int type;
     // Stiffness of each mode, from k_n, k_s (N/m3), A = pi R_b^2, J = pi R_b^4 / 2:
@@ -78,34 +80,42 @@ class FixBondTomatodem : public Fix {
     double ks_j, kn_j2;   // k_s J, k_n J/2 (N m/rad)
     double sigma_max, tau_max;  // Pa
     double inv_area, twist_stress, bend_stress;  // 1/A, R_b/J, 2 R_b/J: load -> stress
+    // Where c is: r_a / (r_a + r_b), |c - x_a| per unit length; with `point middle`
+    // (r_a - r_b)/2, |c - x_a| - d/2. Set with the radii (place_bonds).
+    double point_a;
+    double gap_max;  // break when the centre distance exceeds this (m); inf: never
   };
   // What the pass reads of a Params record, as aligned rows of four, so that the records
   // of a group's four bonds turn into lanes by a 4x4 transpose.
   struct LaneParams {
     Wide law;       // k_n A, k_s J, k_s A dt, k_n J/2 dt (the products the law takes, formed once a pass)
     Wide strength;  // 1/A, 2 R_b/J, R_b/J, sigma_max
-    double tau_max;
+    Wide limits;    // tau_max, point_a, gap_max, unused
   };
   // Four consecutive bonds of the list, one per lane, each field of the law stored as one
-  // vector: the pass loads and stores the state four bonds at a time, and a group fills
-  // eight cache lines, 128 bytes a bond.
+  // vector: the pass loads and stores the state four bonds at a time. The whole list streams
+  // through the cache every step, so a group holds only what the pass reads on every step:
+  // 416 bytes, 104 a bond. What follows from the radii (where the contact point is, the
+  // separation limit) is in Params, and the atom tags live apart (BondTags).
   struct BondGroup {
     // Elastic state of the force/moment that particle tag[1] feels (tag[0] feels the
     // opposite), kept in the bond's current frame: scalar normal parts along n (F_n < 0
     // in tension), vector tangential parts perpendicular to n.
     Wide fn, mn;
     V3<Wide> ft, mt;
-    V3<Wide> n;       // unit vector tag[0] -> tag[1] at the previous step
-    Wide point_a;     // where c is: r_a / (r_a + r_b), |c - x_a| per unit length; `point middle`: (r_a - r_b)/2, |c - x_a| - d/2
-    Wide gap_max;     // break when the centre distance exceeds this (m); inf: never
-    int tag[2][LANES];
-    // Local indices of tag[0], tag[1] when last looked up; checked against atom->tag after
-    // each neighbour-list build and looked up again only when atoms were sorted or exchanged.
+    V3<Wide> n;       // unit vector a -> b at the previous step
+    // Local indices of atoms a, b (BondTags) when last looked up; checked against atom->tag
+    // after each neighbour-list build and looked up again only when atoms were sorted or exchanged.
     int local[2][LANES];
     int param[LANES];  // index into params_
     // Bit l: lane l holds no intact bond (it broke since the last compaction, or it pads the
     // last group). Its forces are not added and it is dropped at the next compaction.
     int dead;
+  };
+  // The atom tags of a group's bonds, tag[0] = a and tag[1] = b; beside groups_ (same
+  // index), read only on breaks, neighbour-list builds and output.
+  struct BondTags {
+    int tag[2][LANES];
   };
   // Viscous coefficients 2 beta sqrt(m* k) of the four modes, per bond; kept beside
   // groups_ (same index) and only when damping is on, so undamped runs stream less.
@@ -119,6 +129,7 @@ class FixBondTomatodem : public Fix {
   Vec3 separation(int i, int j);
   double bond_axis(int i, int j, Vec3 &n);
   void place_bonds();
+  void set_lane_params();
   void check_local_indices();
   void apply(bool advance);
   void step_bonds(bool advance);
@@ -133,6 +144,7 @@ class FixBondTomatodem : public Fix {
   // Intact bonds in the file's order, LANES a group; broken ones stay as dead lanes until
   // the next compaction (check_local_indices), so the others keep their order.
   std::vector<BondGroup, Aligned<BondGroup> > groups_;
+  std::vector<BondTags> tags_;
   std::vector<DampingGroup, Aligned<DampingGroup> > damping_groups_;
   size_t slots_;   // lanes in use, intact or dead: the bonds left at the last compaction
   size_t intact_;  // intact bonds

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import resource
 import tempfile
 from dataclasses import dataclass
@@ -21,7 +22,7 @@ from pathlib import Path
 from tomatodem.case import load_case
 from tomatodem.shear import PackingCache
 from tomatodem.solvers.liggghts import PROFILE, TEMPLATE
-from tomatodem.solvers.liggghts.profile import LiggghtsProfile, build
+from tomatodem.solvers.liggghts.profile import LOG, LiggghtsProfile, build
 from tomatodem.timestep import time_step
 
 # Packings are deterministic and take up to a minute at 50 mm: kept between benchmark runs.
@@ -52,6 +53,22 @@ def cpu_seconds(directory: Path, profile: LiggghtsProfile = PROFILE) -> float:
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
+# LIGGGHTS' split of the time loop in its log, in this order (wall seconds; "Other" is the
+# fixes - the bond fix, walls, integration - and everything else not timed separately).
+TIMERS = ("Pair", "Neigh", "Comm", "Outpt", "Other")
+
+
+def loop_timers(directory: Path) -> dict[str, float]:
+    """LIGGGHTS' own account of a finished run's time loop, wall seconds: "loop" and one entry per timer."""
+    text = (directory / LOG).read_text(errors="replace")
+    found = {"loop": re.search(r"^Loop time of (\S+) on", text, re.M)}
+    found.update({name.lower(): re.search(rf"^{name}\s+time \(%\) = (\S+)", text, re.M) for name in TIMERS})
+    missing = [k for k, m in found.items() if m is None]
+    if missing:
+        raise ValueError(f"{directory / LOG}: no timer line for {', '.join(missing)}")
+    return {k: float(m.group(1)) for k, m in found.items()}
+
+
 @dataclass
 class Deck:
     """A long and a one-step copy of one shear deck, and what was measured on them."""
@@ -67,10 +84,17 @@ class Deck:
     def __post_init__(self):
         self.long_s: list[float] = []
         self.short_s: list[float] = []
+        self.long_timers: list[dict[str, float]] = []
 
     def measure(self) -> None:
         self.long_s.append(cpu_seconds(self.long, self.profile))
+        self.long_timers.append(loop_timers(self.long))
         self.short_s.append(cpu_seconds(self.short, self.profile))
+
+    @property
+    def timers(self) -> dict[str, float]:
+        """LIGGGHTS' timers of the long run with the least CPU time (the one step_s uses)."""
+        return self.long_timers[self.long_s.index(min(self.long_s))]
 
     @property
     def step_s(self) -> float:

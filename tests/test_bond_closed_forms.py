@@ -155,14 +155,22 @@ def test_force_criterion_ignores_moments(solver, kind, tmp_path):
     assert r.torque_N_m[-1, 0, axis] == pytest.approx(stiffness * rotation_angle(r, s)[-1], rel=REL)
 
 
+# Unequal spheres: the LIGGGHTS fix keeps each bond's limit F (r1 + r2) in a parameter record
+# keyed by the two radii, so a wrong record would show here.
+PARTING = {"equal": {"separation_factor": 1.1},
+           "unequal": {**UNEQUAL, "bond_point": "middle", "separation_factor": 1.2}}
+
+
+@pytest.mark.parametrize("spheres", PARTING)
 @pytest.mark.parametrize("solver", SOLVERS)
-def test_bond_breaks_when_its_contact_spheres_part(solver, tmp_path):
+def test_bond_breaks_when_its_contact_spheres_part(solver, spheres, tmp_path):
     """With a separation factor F the bond also breaks once the centre distance exceeds
     F (r1 + r2), long before its strength is reached."""
-    s = replace(tb.axial(displacement_m=5e-5, steps=2000), separation_factor=1.1, output_every=1)
+    s = replace(tb.axial(displacement_m=5e-5, steps=2000), output_every=1, **PARTING[spheres])
     r = run_two_particle(solver, s, tmp_path)
     distance = np.linalg.norm(r.position_m[:, 1] - r.position_m[:, 0], axis=1)
-    limit = s.separation_factor * 2 * s.particle_radius_m
+    limit = s.separation_factor * sum(s.radii_m)
+    assert distance[0] < limit
     peak = peak_before_release(r.force_N[:, 0, 0], r.bonds_intact)
     assert distance[r.bonds_intact == 1].max() <= limit < distance[r.bonds_intact == 0].min()
     assert peak < 0.01 * s.bond.sigma_max_Pa * s.bond.area_m2

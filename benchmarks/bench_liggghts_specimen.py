@@ -7,12 +7,16 @@ same deck without the bond fix (``tomatodem deck --plain-contacts``). Costs are 
 per step (benchlib: start-up subtracted, best of ``--repeat``, decks interleaved).
 ``--baseline EXE`` runs the same decks with another build of the launcher, side by side.
 
-It also prints where the bonded loop's extra time goes, from LIGGGHTS' own timers in the two
-long runs the figures come from (wall seconds of the time loop, so the slowdown they give is
-near, not equal to, the CPU-time one): "other" holds the fixes, among them the bond fix, and
-"pair" is the granular pair style, which works longer with bonds because the bonds hold
+A third deck, "limp", has every bond at k_n = k_s = 1e-30 N/m3 and no separation breakage
+(benchlib.limp_case): the bond fix does all its work, but the stem moves as the plain one
+does. Bonded over plain is what bonds cost a user; limp over plain is what the fix itself
+costs. The difference is the granular pair style working longer, because real bonds hold
 overlapping neighbours in contact that push apart in the plain stem (benchmarks/README.md,
-fifth round). That second part is the model's Hertz contact, not the bond fix.
+fifth and seventh rounds): the model's Hertz contact, not the fix.
+
+It also prints LIGGGHTS' own timers of the three long runs the figures come from (wall seconds
+of the time loop, so the slowdowns they give are near, not equal to, the CPU-time ones):
+"other" holds the fixes, the bond fix among them, "pair" the granular pair style.
 
     .venv/bin/python benchmarks/bench_liggghts_specimen.py [--length 50e-3] [--steps 1500]
         [--repeat 2] [--baseline build/liggghts-old] [--quick] [--json]
@@ -25,7 +29,7 @@ import json
 import tempfile
 from pathlib import Path
 
-from benchlib import load_line, measure_all, segment_case, specimen_of, write_deck
+from benchlib import limp_case, load_line, measure_all, segment_case, specimen_of, write_deck
 
 from tomatodem.solvers.liggghts.profile import PROFILE, LiggghtsProfile
 
@@ -33,19 +37,20 @@ TARGET_PARTICLE_STEPS = 2e6  # per CPU second, with bonds (issue 10)
 TARGET_SLOWDOWN = 2.0        # bonds on vs plain contacts
 
 
-def print_split(bonded: dict[str, float], plain: dict[str, float]) -> None:
-    """The bonded loop's time over the plain one, timer by timer, as parts of the slowdown."""
+def print_split(timers: dict[str, dict[str, float]]) -> None:
+    """LIGGGHTS' timers of each deck's long run, and each loop over the plain one as the sum of
+    its timers' excesses (the parts of its slowdown)."""
     names = ["pair", "neigh", "other"]
-    rest = {k: t["loop"] - sum(t[n] for n in names) for k, t in (("bonded", bonded), ("plain", plain))}
-    print("LIGGGHTS' timers of these runs (wall s of the time loop; other = the fixes, the bond fix among them):")
-    print(f"{'':<8} {'loop':>8} {'pair':>8} {'neigh':>8} {'other':>8} {'rest':>8}")
-    for label, t in (("bonded", bonded), ("plain", plain)):
-        print(f"{label:<8} {t['loop']:8.2f} " + " ".join(f"{t[n]:8.2f}" for n in names) + f" {rest[label]:8.2f}")
-    base = plain["loop"]
-    parts = {n: (bonded[n] - plain[n]) / base for n in names}
-    parts["rest"] = (rest["bonded"] - rest["plain"]) / base
-    print(f"slowdown of the loop {bonded['loop'] / base:.2f}x = 1 " + " ".join(f"{v:+.2f} ({n})" for n, v in parts.items())
-          + f"; without the pair style's extra work (held contacts) {(bonded['loop'] - bonded['pair'] + plain['pair']) / base:.2f}x")
+    table = {label: {**{n: t[n] for n in names}, "rest": t["loop"] - sum(t[n] for n in names)}
+             for label, t in timers.items()}
+    plain = timers["plain"]["loop"]
+    print("LIGGGHTS' timers of these runs (wall s of the time loop; other = the fixes, the bond fix among them),")
+    print("and each loop's slowdown as the excess of each timer over plain's, in plain loops:")
+    print(f"{'':<8} {'loop':>8} " + " ".join(f"{n:>8}" for n in table["plain"]) + "   slowdown")
+    for label, t in table.items():
+        parts = " ".join(f"{(v - table['plain'][n]) / plain:+.2f} {n}" for n, v in t.items())
+        print(f"{label:<8} {timers[label]['loop']:8.2f} " + " ".join(f"{v:8.2f}" for v in t.values())
+              + f"   {timers[label]['loop'] / plain:.2f}x = 1 {parts}")
 
 
 def main() -> None:
@@ -71,6 +76,8 @@ def main() -> None:
             for bonded in (True, False):
                 label = f"{name}-{'bonded' if bonded else 'plain'}"
                 decks[label] = write_deck(Path(tmp), label, case, specimen, args.steps, bonded=bonded, profile=profile)
+        limp = limp_case(case)
+        decks["current-limp"] = write_deck(Path(tmp), "current-limp", limp, specimen_of(limp), args.steps)
         measure_all(list(decks.values()), args.repeat)
 
     bonds = len(specimen.bonds)
@@ -84,9 +91,6 @@ def main() -> None:
             "slowdown": b.step_s / p.step_s, "ns_per_bond_step": 1e9 * (b.step_s - p.step_s) / bonds,
             "timers_bonded_s": b.timers, "timers_plain_s": p.timers,
         }
-    if args.json:
-        print(json.dumps(result, indent=2))
-        return
     print(f"paper-enhanced segment {args.length * 1e3:g} mm: {result['particles']} particles, {bonds} bonds, "
           f"{result['steps']} steps, best of {args.repeat}, CPU time per step; {result['load']}")
     print(f"{'build':<9} {'bonded M p-steps/s':>19} {'plain M p-steps/s':>18} {'slowdown':>9} {'ns/bond-step':>13}")
@@ -97,11 +101,21 @@ def main() -> None:
     if args.baseline:
         speedup = result["baseline"]["bonded_us_per_step"] / result["current"]["bonded_us_per_step"]
         print(f"bonded step: {speedup:.2f}x faster than the baseline")
+    limp = decks["current-limp"]
     r = result["current"]
-    print_split(r["timers_bonded_s"], r["timers_plain_s"])
+    r.update({"limp_us_per_step": 1e6 * limp.step_s, "limp_slowdown": limp.step_s / decks["current-plain"].step_s,
+              "timers_limp_s": limp.timers})
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return
+    print(f"limp bonds (the fix's work, the plain stem's motion): {limp.particle_steps_per_s / 1e6:.3f} M p-steps/s, "
+          f"{r['limp_slowdown']:.2f}x plain: the bond fix's own cost; bonded over limp "
+          f"{r['bonded_us_per_step'] / r['limp_us_per_step']:.2f}x: the contacts the bonds hold")
+    print_split({"bonded": r["timers_bonded_s"], "limp": r["timers_limp_s"], "plain": r["timers_plain_s"]})
     print(f"targets: >= {TARGET_PARTICLE_STEPS / 1e6:g} M particle-steps/s with bonds: "
           f"{'met' if r['bonded_particle_steps_per_s'] >= TARGET_PARTICLE_STEPS else 'NOT met'}; "
-          f"slowdown <= {TARGET_SLOWDOWN:g}x: {'met' if r['slowdown'] <= TARGET_SLOWDOWN else 'NOT met'}")
+          f"slowdown <= {TARGET_SLOWDOWN:g}x: {'met' if r['slowdown'] <= TARGET_SLOWDOWN else 'NOT met'} "
+          f"({r['slowdown']:.2f}x; the fix's own, limp: {r['limp_slowdown']:.2f}x)")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tomatodem.case import load_case
+from tomatodem.case.factors import FACTORS
 from tomatodem.shear import PackingCache
 from tomatodem.solvers.liggghts import PROFILE, TEMPLATE
 from tomatodem.solvers.liggghts.profile import LOG, LiggghtsProfile, build
@@ -32,6 +33,19 @@ STORE = Path(os.environ.get("TOMATODEM_BENCH_STORE", Path(tempfile.gettempdir())
 def segment_case(length_m: float, name: str = "paper-enhanced"):
     """The case with a stem segment of ``length_m`` around the cut (quick fidelity)."""
     return load_case(name).with_values({"fidelity.preset": "quick", "fidelity.segment_length_m": length_m})
+
+
+def limp_case(case):
+    """The case with every bond at k_n = k_s = 1e-30 N/m3 and no separation breakage.
+
+    The bond fix then does all of its work on every bond every step, but its forces are
+    nothing, so the stem moves as the plain one does: run beside the plain deck, it shows what
+    the fix itself costs, without the Hertz contacts that real bonds hold together. The
+    packing is the case's, and so is the time step wherever the Rayleigh limit sets it (as in
+    the paper's cases), since the bonds' spring limit is what the stiffness changes.
+    """
+    stiffness = {f.field: 1e-30 for f in FACTORS.values() if f.field.endswith(("kn_N_m3", "ks_N_m3"))}
+    return case.with_values({**stiffness, "bonds.break_on_separation": False})
 
 
 def specimen_of(case):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from tomatodem import REPO_ROOT
@@ -27,6 +28,15 @@ def test_specimen_benchmark_prints_both_rates_and_the_slowdown():
     out = run_quick("bench_liggghts_specimen.py")
     assert "bonded M p-steps/s" in out and "slowdown" in out
     assert out.splitlines()[2].startswith("current")
+    assert "limp bonds" in out and "the bond fix's own cost" in out
+    # Each deck's loop over plain's is 1 plus its timers' excesses, in plain loops.
+    rows = {line.split()[0]: line.split() for line in out.splitlines()
+            if line.split()[:1] in (["bonded"], ["limp"], ["plain"]) and "=" in line}
+    assert set(rows) == {"bonded", "limp", "plain"}
+    for row in rows.values():
+        slowdown = float(row[row.index("=") - 1].rstrip("x"))
+        parts = [float(v) for v in row[row.index("=") + 2::2]]
+        assert len(parts) == 4 and slowdown == pytest.approx(1 + sum(parts), abs=0.03)
 
 
 def test_scaling_benchmark_prints_the_fitted_exponent():
@@ -61,3 +71,28 @@ def test_yade_benchmark_times_both_scripts_on_the_same_rig():
     rows = {line.split()[0] + " " + line.split()[1]: line.split() for line in proc.stdout.splitlines()[2:]}
     assert set(rows) == {"tomatodem K=50", "stock CohFrict"}
     assert all(float(row[2]) > 0 for row in rows.values())
+
+
+def test_limp_bonds_do_the_fix_work_and_leave_the_plain_stem_motion_unchanged(tmp_path):
+    """The premise of the specimen benchmark's "limp" deck: bonds of 1e-30 N/m3 stay intact and
+    change none of the plain stem's printed force and kinetic energy, so the limp run is the
+    plain run plus the bond fix's whole pass."""
+    sys.path.insert(0, str(BENCH))
+    try:
+        from benchlib import limp_case, segment_case, specimen_of, write_deck
+    finally:
+        sys.path.remove(str(BENCH))
+    from tomatodem.solvers.liggghts import PROFILE
+
+    case = segment_case(3e-3)
+    limp = limp_case(case)
+    histories = {}
+    for label, c, bonded in (("plain", case, False), ("limp", limp, True)):
+        deck = write_deck(tmp_path, label, c, specimen_of(c), 900, bonded=bonded)
+        PROFILE.run(deck.long)
+        histories[label] = np.loadtxt(deck.long / "history.txt", skiprows=1)
+    plain, limp_h = histories["plain"], histories["limp"]
+    assert plain.shape == limp_h.shape and plain[-1, 0] >= 900
+    assert np.all(limp_h[:, 2] == len(specimen_of(limp).bonds))  # every bond intact to the end
+    assert plain[:, 1].max() > 0  # the blade reached the stem
+    np.testing.assert_allclose(limp_h[:, [1, 3]], plain[:, [1, 3]], rtol=1e-9, atol=1e-15)

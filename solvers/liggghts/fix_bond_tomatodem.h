@@ -2,7 +2,8 @@
 
 Deck syntax:
   fix ID all tomatodem/bond file BONDFILE [criterion stress|force] [damping BETA]
-                                          [separation F] [contact on|off] [breaklog CSVFILE]
+                                          [separation F] [contact on|off] [point split|middle]
+                                          [breaklog CSVFILE]
 
 Needs `atom_style sphere`, `atom_modify map array`, `communicate single vel yes`, one MPI
 process (bond state is a global list keyed by atom tags; domain decomposition is refused).

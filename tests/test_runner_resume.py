@@ -24,24 +24,27 @@ TESTS = Path(__file__).resolve().parent
 
 # Six ~1-2 s runs (729 spheres, distinct drop heights) on two slots, as a campaign would.
 CAMPAIGN = f"""
-import json, sys
+import json, signal, sys
+# Ctrl-C as in a terminal: a suite started in the background (`make test &` in a script) hands
+# its children SIGINT ignored, and Python then installs no KeyboardInterrupt handler.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 sys.path.insert(0, {str(TESTS)!r})
 from test_runner_deck import settle_request, settle_features
 from tomatodem.runner import run_all
 
-store, counter, n, steps = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
-reqs = [settle_request(counter=counter, label={{"i": i}}, n_side=9, steps=steps, every=1000,
+store, counter, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
+reqs = [settle_request(counter=counter, label={{"i": i}}, n_side=9, steps=12000, every=1000,
                        height_m=0.01 + 0.001 * i) for i in range(n)]
 results = run_all(store, reqs, jobs=2, features=settle_features, progress=False)
 print(json.dumps([{{"run_id": r.run_id, "status": r.status, "from_store": r.from_store}} for r in results]))
 """
 
 
-def start(tmp_path: Path, n: int = 6, steps: int = 12000) -> subprocess.Popen:
+def start(tmp_path: Path, n: int = 6) -> subprocess.Popen:
     script = tmp_path / "campaign.py"
     script.write_text(CAMPAIGN)
-    return subprocess.Popen([sys.executable, str(script), str(tmp_path / "store"), str(tmp_path / "launches"), str(n),
-                             str(steps)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen([sys.executable, str(script), str(tmp_path / "store"), str(tmp_path / "launches"), str(n)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def index(tmp_path: Path) -> list[tuple]:
@@ -130,15 +133,8 @@ def test_two_campaigns_sharing_a_store_run_each_deck_once(tmp_path):
     assert len(index(tmp_path)) == 4
 
 
-# Runs of about 4 s: the interrupt must land while the campaign still has work. With 1-2 s runs
-# one CI run saw the campaign end normally (exit 0) before the signal, most likely because this
-# test's polling, starved of CPU by a parallel test, first saw a run "running" when only the
-# last one was left.
-LONG_STEPS = 36000
-
-
 def test_interrupted_campaign_stops_its_solvers_and_gives_runs_back(tmp_path):
-    proc = start(tmp_path, n=4, steps=LONG_STEPS)
+    proc = start(tmp_path, n=4)
     t_end = time.monotonic() + 60
     while not any(s == "running" for _, s, _ in index(tmp_path)):
         assert proc.poll() is None and time.monotonic() < t_end
@@ -146,11 +142,11 @@ def test_interrupted_campaign_stops_its_solvers_and_gives_runs_back(tmp_path):
     time.sleep(0.3)  # let the solvers start
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
-    assert proc.returncode != 0 and "KeyboardInterrupt" in err
+    assert proc.returncode != 0 and "KeyboardInterrupt" in err, err[-3000:]
     rows = index(tmp_path)
     assert rows and not any(s == "running" for _, s, _ in rows)
     assert any(s == "pending" for _, s, _ in rows)
     assert processes_under(tmp_path / "store") == []
     assert list((tmp_path / "store" / "tmp").iterdir()) == []
-    out, err = start(tmp_path, n=4, steps=LONG_STEPS).communicate(timeout=120)
+    out, err = start(tmp_path, n=4).communicate(timeout=120)
     assert all(r["status"] == "done" for r in json.loads(out)), err

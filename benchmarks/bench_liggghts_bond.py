@@ -14,22 +14,18 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import tempfile
 from pathlib import Path
 
+from benchlib import loop_timers
+
 from tomatodem.solvers.liggghts.lattice import write_lattice_deck
-from tomatodem.solvers.liggghts.profile import LOG, PROFILE, build
-
-
-def loop_time(directory: Path) -> float:
-    text = (directory / LOG).read_text()
-    return float(re.search(r"^Loop time of (\S+) on 1 procs", text, re.M).group(1))
+from tomatodem.solvers.liggghts.profile import PROFILE, build
 
 
 def _timed_run(directory: Path) -> float:
     PROFILE.run(directory, timeout_s=600)
-    return loop_time(directory)
+    return loop_timers(directory)["loop"]
 
 
 def main() -> None:

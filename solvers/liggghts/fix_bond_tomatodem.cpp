@@ -254,9 +254,7 @@ KERNEL WideVec turned_with_bond(const WideVec &v, const WideVec &n0_plus_n1, con
 // What the bond law needs of LANES bonds, one per lane, and what it gives back.
 struct BondLanes {
   WideVec d, dv, wa, wb;  // x_b - x_a (nearest image), v_b - v_a; spins of a and b
-  // point_a: where c is. r_a / (r_a + r_b), |c - x_a| per unit length; with `point middle`
-  // (r_a - r_b)/2, |c - x_a| - d/2. ks_a_dt, kn_j2_dt: k_s A dt, k_n J/2 dt.
-  Wide point_a, kn_a, ks_j, ks_a_dt, kn_j2_dt;
+  Wide point_a, kn_a, ks_j, ks_a_dt, kn_j2_dt;  // point_a: Params::point_a; ks_a_dt, kn_j2_dt: k_s A dt, k_n J/2 dt
   Wide c_normal, c_shear, c_twist, c_bend;  // damping coefficients, damped runs only
   Wide fn, mn;  // stored state: read, and written back when advancing
   WideVec ft, mt, n;

@@ -32,7 +32,7 @@ $(STAMP): pyproject.toml
 	touch $@
 
 launcher: apt
-	$(MAKE) -s -C solvers/liggghts
+	$(MAKE) -s -C liggghts-fix
 
 test: setup
 	$(PY) -m pytest -q -n 2 --dist loadfile tests

@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 
 from tomatodem.case import load_case
-from tomatodem.solvers.base import youngs_modulus
+from tomatodem.contact_law import youngs_modulus
 from tomatodem.solvers.render import num, render
 from tomatodem.solvers.yade import PROFILE, TEMPLATE
 from tomatodem.specimen import build_specimen
@@ -63,7 +63,7 @@ O.dt = 1e-30  # the first step only makes the bonds; nothing may move yet
 O.step()
 O.dt = {dt}
 # The usual idiom: bonds are made on the first step, then detection returns to contact;
-# the paper's per-bond springs and limits are set once (DESIGN.md §2), so both scripts
+# the paper's per-bond springs and limits are set once (docs/bond-model.md), so both scripts
 # integrate the same stiffness and the same motion.
 bo1.aabbEnlargeFactor = ig2.interactionDetectionFactor = 1.0
 table = np.load("bonds.npy")

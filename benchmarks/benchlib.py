@@ -21,7 +21,7 @@ from pathlib import Path
 
 from tomatodem.case import load_case
 from tomatodem.case.factors import FACTORS
-from tomatodem.shear import PackingCache
+from tomatodem.simulate import PackingCache
 from tomatodem.solvers.liggghts import PROFILE, TEMPLATE
 from tomatodem.solvers.liggghts.profile import LOG, LiggghtsProfile, build
 from tomatodem.timestep import time_step

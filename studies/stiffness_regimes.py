@@ -21,9 +21,7 @@ import numpy as np  # noqa: E402
 from tomatodem.stiffness import scaled_values  # noqa: E402
 from tomatodem.case import load_case  # noqa: E402
 from tomatodem.features import SMOOTH_M, features, moving_average  # noqa: E402
-from tomatodem.runner.core import run_all  # noqa: E402
-from tomatodem.shear import PackingCache, shear_features, shear_request  # noqa: E402
-from tomatodem.solvers import backend  # noqa: E402
+from tomatodem.simulate import simulate  # noqa: E402
 
 SCALES = {1.0: range(1, 7), 30.0: range(1, 5), 100.0: range(1, 5)}   # stiffness multiplier: packing seeds
 # The segment and speed-up the figure in docs/bond-model.md was made with (the quick preset of
@@ -40,13 +38,9 @@ def main() -> None:
     args = ap.parse_args()
 
     base = load_case(args.case).with_values(PINNED)
-    cache = PackingCache(args.store)
     labels = [(scale, seed) for scale, seeds in SCALES.items() for seed in seeds]
     cases = [base.with_values({**scaled_values(base, scale), "meta.seed": seed}) for scale, seed in labels]
-    results = run_all(args.store, [shear_request(c, "liggghts", cache.specimen(c)) for c in cases],
-                      jobs=args.jobs, features=shear_features)
-    template, _ = backend("liggghts")
-    tables = [template.read(r.folder).table for r in results]
+    tables = [o.history.table for o in simulate(cases, "liggghts", store=args.store, jobs=args.jobs)]
 
     anvil_mm = 1e3 * (base.test.initial_gap_m + base.stem.diameter_m)
     fig, axes = plt.subplots(1, len(SCALES), figsize=(13, 3.8), sharex=True)

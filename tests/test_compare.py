@@ -10,7 +10,7 @@ import pytest
 from tomatodem import compare as cmp
 from tomatodem.case import load_case
 from tomatodem.errors import CaseError
-from tomatodem.linear_contact import pair_stiffness
+from tomatodem.contact_law import pair_stiffness
 from tomatodem.solvers import backend
 from tomatodem.specimen import build_specimen
 
@@ -75,8 +75,8 @@ def test_break_events_of_both_solvers_share_one_type_index(tmp_path):
     (tmp_path / "y").mkdir()
     (tmp_path / "y" / "breaks.csv").write_text("step,bond,a,b,criterion\n1300,1,8,9,separation\n")
     np.save(tmp_path / "y" / "bonds.npy", np.array([(0,), (2,)], dtype=[("bond_type", "<i8")]))
-    assert cmp.break_events("liggghts", tmp_path / "l")["type"].tolist() == [2]
-    assert cmp.break_events("yade", tmp_path / "y")["type"].tolist() == [2]
+    assert backend("liggghts")[0].break_events(tmp_path / "l")["type"].tolist() == [2]
+    assert backend("yade")[0].break_events(tmp_path / "y")["type"].tolist() == [2]
 
 
 def test_modes_and_a_bad_mode():

@@ -5,7 +5,7 @@ centre line and v_t across it, so the overlap delta and the tangential displacem
 Hertz-Mindlin's k_t = 8 G* sqrt(R* delta) then separates the two update rules: LIGGGHTS's total form
 (k_t(delta) s) against YADE's incremental one (the integral of k_t(delta) ds, 2/3 of it here). The
 linear law (contact.law = "linear") has a constant k_s, so both forms are one force, and its k_n, k_s
-are YADE's FrictPhys rule, which LIGGGHTS gets from tomatodem.linear_contact per type pair. The spheres
+are YADE's FrictPhys rule, which LIGGGHTS gets from tomatodem.contact_law per type pair. The spheres
 are of unequal radius (two atom types in LIGGGHTS) so that the harmonic rule is exercised.
 """
 
@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tomatodem.linear_contact import stiffness
-from tomatodem.solvers.base import youngs_modulus
+from tomatodem.contact_law import stiffness
+from tomatodem.contact_law import youngs_modulus
 from tomatodem.solvers.render import num
 
 pytestmark = pytest.mark.solver

@@ -1,4 +1,4 @@
-"""Closing the loop on the real LIGGGHTS (DESIGN.md §5): data made by `synth` with one effect on,
+"""Closing the loop on the real LIGGGHTS (docs/diagnosis.md): data made by `synth` with one effect on,
 handed to `diagnose` with the effect undeclared, must come back named, sized and explained;
 data without an effect must come back with none.
 

@@ -1,4 +1,4 @@
-"""Physical effects reach both solvers' decks through shear_request (no solver run needed)."""
+"""Physical effects reach both solvers' decks through deck_request (no solver run needed)."""
 
 import io
 import json
@@ -9,7 +9,7 @@ import pytest
 from tomatodem.case import load_case
 from tomatodem.effects import anisotropic, hollow, with_effects
 from tomatodem.errors import CaseError
-from tomatodem.shear import shear_request
+from tomatodem.simulate import deck_request
 from tomatodem.specimen import build_specimen
 
 
@@ -27,8 +27,8 @@ def test_void_pith_and_anisotropy_reach_liggghts_and_yade(small):
     case, spec = small
     declared = with_effects(case, {"void_pith": {"void_radius_m": 1.2e-3}, "anisotropy": {"axial_ratio": 3.0}})
     expected = anisotropic(hollow(spec, 1.2e-3), 3.0)   # the order apply_physical uses
-    lig = shear_request(declared, "liggghts", spec)
-    yade = shear_request(declared, "yade", spec)
+    lig = deck_request(declared, "liggghts", spec)
+    yade = deck_request(declared, "yade", spec)
     for request in (lig, yade):
         assert _meta(request)["particles"] == len(expected.radii) < len(spec.radii)
         assert _meta(request)["bonds"] == len(expected.bonds) < len(spec.bonds)
@@ -46,17 +46,17 @@ def test_void_pith_and_anisotropy_reach_liggghts_and_yade(small):
 
 def test_case_field_effects_change_the_deck_and_the_run_id(small):
     case, spec = small
-    plain = shear_request(case, "liggghts", spec)
-    rough = shear_request(with_effects(case, {"blade_friction": {"static_friction": 0.95}}), "liggghts", spec)
+    plain = deck_request(case, "liggghts", spec)
+    rough = deck_request(with_effects(case, {"blade_friction": {"static_friction": 0.95}}), "liggghts", spec)
     assert "0.94999999999999996" in rough.files["deck.lmp"].decode()
     assert rough.run_id != plain.run_id
     # a measurement effect never reaches a deck: the solver run is the same one, found by the same id
-    timed = shear_request(with_effects(case, {"trigger_offset": {"offset_s": 0.3}}), "liggghts", spec)
+    timed = deck_request(with_effects(case, {"trigger_offset": {"offset_s": 0.3}}), "liggghts", spec)
     assert timed.files == plain.files and timed.run_id == plain.run_id
 
 
 def test_yade_refuses_bond_damping_by_name(small):
     case, spec = small
     with pytest.raises(CaseError) as err:
-        shear_request(with_effects(case, {"bond_damping": {"damping_ratio": 0.3}}), "yade", spec)
+        deck_request(with_effects(case, {"bond_damping": {"damping_ratio": 0.3}}), "yade", spec)
     assert err.value.field == "bonds.damping_ratio"

@@ -13,7 +13,8 @@ from tomatodem.errors import CaseError
 from tomatodem.features import find_force_peaks
 from tomatodem.rig import build_rig
 from tomatodem.runner.core import run_all
-from tomatodem.shear import PackingCache, shear_features, shear_request
+from tomatodem.experiments import experiment
+from tomatodem.simulate import PackingCache, deck_request
 from tomatodem.solvers.liggghts import TEMPLATE
 from tomatodem.specimen import build_specimen
 from tomatodem.timestep import time_step
@@ -28,7 +29,7 @@ CASE = load_case("paper-enhanced").with_values({"fidelity.segment_length_m": 6e-
 def run(tmp_path_factory):
     store = tmp_path_factory.mktemp("store")
     specimen = PackingCache(store).specimen(CASE)
-    (result,) = run_all(store, [shear_request(CASE, "liggghts", specimen)], jobs=1, features=shear_features,
+    (result,) = run_all(store, [deck_request(CASE, "liggghts", specimen)], jobs=1, features=experiment("blade_shear").features,
                         progress=False)
     assert result.ok, result.reason
     return specimen, result, TEMPLATE.read(result.folder).table, TEMPLATE.read_breaks(result.folder)
@@ -110,14 +111,14 @@ def test_a_deck_holds_only_numbers_and_fixed_words(tmp_path):
 def test_the_rolling_model_reaches_both_liggghts_contact_laws_and_yade_takes_epsd2_only(model):
     case = CASE.with_values({"contact.rolling_model": model, "fidelity.segment_length_m": 2e-3})
     specimen = build_specimen(case)
-    deck = shear_request(case, "liggghts", specimen).files["deck.lmp"].decode()
+    deck = deck_request(case, "liggghts", specimen).files["deck.lmp"].decode()
     laws = [line for line in deck.splitlines() if line.startswith(("pair_style", "fix walls"))]
     assert len(laws) == 2 and all(f"rolling_friction {model} " in line + " " for line in laws)
     if model == "epsd2":
-        assert "script.py" in shear_request(case, "yade", specimen).files
+        assert "script.py" in deck_request(case, "yade", specimen).files
     else:
         with pytest.raises(CaseError) as err:
-            shear_request(case, "yade", specimen)
+            deck_request(case, "yade", specimen)
         assert err.value.field == "contact.rolling_model" and "epsd2" in str(err.value)
 
 
@@ -127,7 +128,7 @@ def test_same_case_and_seed_give_the_same_decks_and_the_same_result(tmp_path):
     folders = []
     for name in ("a", "b"):
         store = tmp_path / name
-        request = shear_request(small, "liggghts", PackingCache(store).specimen(small))
+        request = deck_request(small, "liggghts", PackingCache(store).specimen(small))
         (result,) = run_all(store, [request], jobs=1, progress=False)
         assert result.ok, result.reason
         folders.append(result.folder)
@@ -142,7 +143,7 @@ def test_a_blunt_blade_with_a_short_fillet_runs(tmp_path, angle_deg):
     # without a message, while setting the mesh up; now 5 and 2 segments of 10.5 and 13 um.
     case = load_case("paper-enhanced").with_values({"fidelity.segment_length_m": 2e-3, "test.stroke_m": 2e-4,
                                                     "blade.edge_angle_deg": angle_deg, "blade.edge_radius_m": 5e-5})
-    (result,) = run_all(tmp_path, [shear_request(case, "liggghts", PackingCache(tmp_path).specimen(case))], jobs=1,
-                        features=shear_features, progress=False)
+    (result,) = run_all(tmp_path, [deck_request(case, "liggghts", PackingCache(tmp_path).specimen(case))], jobs=1,
+                        features=experiment("blade_shear").features, progress=False)
     assert result.ok, result.reason
     assert len(TEMPLATE.read(result.folder).table) > 10

@@ -11,7 +11,7 @@ from tomatodem.timestep import bond_spring_step, rayleigh_step
 
 
 def test_rayleigh_step_of_the_xylem_particle():
-    # DESIGN.md: about 3.4 microseconds for 0.375 mm particles with the paper's tissue.
+    # docs/architecture.md: about 3.4 microseconds for 0.375 mm particles with the paper's tissue.
     dt = rayleigh_step(0.375e-3 / 2, 960.5, 3.4e7, 0.34)
     assert dt == pytest.approx(math.pi * 0.1875e-3 * math.sqrt(960.5 / 3.4e7) / (0.1631 * 0.34 + 0.8766))
     assert 3.3e-6 < dt < 3.5e-6

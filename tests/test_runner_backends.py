@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import pytest
 
+from tomatodem.experiments import experiment
+from tomatodem.history import HISTORY_COLUMNS
 from tomatodem.runner import RunStore, run_all
+from tomatodem.simulate import PackingCache, deck_request
 from tomatodem.solvers import SOLVERS, backend
-from tomatodem.solvers.base import HISTORY_COLUMNS
 
-shear = pytest.importorskip("tomatodem.shear")
+FEATURES = experiment("blade_shear").features
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -20,10 +22,10 @@ def test_real_backend_run_lands_in_the_store_and_is_found_again(solver, tmp_path
     # 2 mm of stem (~700 particles) and a 0.4 mm blade stroke: seconds of solver time.
     case = load_case("paper-enhanced").with_values(
         {"fidelity.segment_length_m": 2e-3, "test.stroke_m": 0.4e-3, "fidelity.speedup": 1000.0})
-    specimen = shear.PackingCache(path).specimen(case)
+    specimen = PackingCache(path).specimen(case)
     # `make setup` builds the LIGGGHTS launcher: a missing one is a failure here, not a skip.
-    req = shear.shear_request(case, solver, specimen, label={"solver": solver}, timeout_s=120)
-    [res] = run_all(path, [req], jobs=1, features=shear.shear_features, progress=False)
+    req = deck_request(case, solver, specimen, label={"solver": solver}, timeout_s=120)
+    [res] = run_all(path, [req], jobs=1, features=FEATURES, progress=False)
     assert res.ok, res.reason
     template, _ = backend(solver)
     table = template.read(res.folder).table
@@ -32,5 +34,5 @@ def test_real_backend_run_lands_in_the_store_and_is_found_again(solver, tmp_path
         row = store.get(res.run_id)
     assert row["solver"] == solver and row["identity"] == dict(req.identity)
     assert row["features"] == res.features and "bonds_broken" in res.features
-    [again] = run_all(path, [req], jobs=1, features=shear.shear_features, progress=False)
+    [again] = run_all(path, [req], jobs=1, features=FEATURES, progress=False)
     assert again.from_store and again.features == res.features

@@ -20,7 +20,8 @@ import pytest
 
 from tomatodem.errors import CaseError
 from tomatodem.runner import RunRequest
-from tomatodem.solvers.base import History, file_sha256
+from tomatodem.history import History
+from tomatodem.solvers.base import file_sha256
 
 LIGGGHTS = "/usr/bin/liggghts"
 SPACING_M = 0.0042     # lattice spacing: 0.2 mm gaps between the 4 mm spheres, no initial overlap

@@ -9,7 +9,7 @@ from tomatodem.errors import SolverError
 from tomatodem.runner.core import run_all
 from tomatodem.runner.request import RunRequest
 from tomatodem.runner.store import RunStore
-from tomatodem.shear import PackingCache
+from tomatodem.simulate import PackingCache
 from tomatodem.solvers.liggghts import TEMPLATE
 from tomatodem.solvers.liggghts.profile import EXECUTABLE, LiggghtsProfile
 

@@ -10,7 +10,8 @@ import pytest
 from tomatodem import timestep as ts
 from tomatodem.case import load_case
 from tomatodem.runner.core import run_all
-from tomatodem.shear import PackingCache, shear_features, shear_request
+from tomatodem.experiments import experiment
+from tomatodem.simulate import PackingCache, deck_request
 from tomatodem.solvers.liggghts import TEMPLATE
 from tomatodem.specimen import build_specimen
 
@@ -101,7 +102,7 @@ def test_critically_damped_bonds_run_at_the_default_safety(tmp_path):
         {"bonds.damping_ratio": 1.0, "fidelity.segment_length_m": 2e-3, "test.stroke_m": 2e-3})
     assert case.fidelity.timestep_safety == 0.2
     specimen = PackingCache(tmp_path).specimen(case)
-    (result,) = run_all(tmp_path, [shear_request(case, "liggghts", specimen)], jobs=1, features=shear_features,
+    (result,) = run_all(tmp_path, [deck_request(case, "liggghts", specimen)], jobs=1, features=experiment("blade_shear").features,
                         progress=False)
     assert result.ok, result.reason
     history = TEMPLATE.read(result.folder).table

@@ -19,7 +19,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from tomatodem.linear_contact import FACET_RADIUS_FACTOR
+from tomatodem.contact_law import FACET_RADIUS_FACTOR
 from tomatodem.rig import blade_profile, blade_triangles, convex_pieces
 from tomatodem.solvers.render import render
 from tomatodem.solvers.yade.template import rig_corners

@@ -16,7 +16,6 @@ Two modes:
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -24,8 +23,8 @@ import pandas as pd
 from .checks import curve_change
 from .errors import CaseError
 from .features import FEATURE_UNITS, features
+from .solvers import SOLVERS  # the first is the reference of every difference
 
-SOLVERS = ("liggghts", "yade")   # the first is the reference of every difference
 MODES = ("matched", "matched-linear", "native")
 
 # Rolling friction "off" for both solvers. Not 0: YADE's Mindlin law caps its rolling spring at
@@ -167,7 +166,7 @@ MODEL_DIFFERENCES = (
              "the contact. Two spheres pressed while sheared (delta and s growing together): YADE's tangential "
              "force 0.668 of LIGGGHTS's, closed forms 2/3. Mode matched-linear removes it: contact.law = linear, "
              "YADE's FrictPhys + CundallStrack and LIGGGHTS's hooke/stiffness with the same k_n, k_t per type pair "
-             "(tomatodem/linear_contact.py), constant k_s, so one force (within 0.3 % on the same test)",
+             "(tomatodem/contact_law.py), constant k_s, so one force (within 0.3 % on the same test)",
      "matched": False},
     {"aspect": "tangential contact damping",
      "liggghts": "same ratio as normal, on 8 G* sqrt(R* delta); elastic + damping force capped at mu F_n together",
@@ -279,25 +278,6 @@ def breaks_over_time(events: pd.DataFrame, meta: dict, type_names, times_s) -> p
         out[name] = np.searchsorted(np.sort(t_break[kinds == k]), times, side="right")
     out["total"] = np.searchsorted(np.sort(t_break), times, side="right")
     return pd.DataFrame(out)
-
-
-def break_events(solver: str, folder: Path) -> pd.DataFrame:
-    """A run folder's breaks.csv as (step, type 0-based, criterion). LIGGGHTS's fix logs the bond
-    type (1-based); YADE's script logs the bond's row in bonds.npy, whose bond_type is 0-based."""
-    folder = Path(folder)
-    path = folder / "breaks.csv"
-    if not path.exists():
-        return pd.DataFrame({"step": [], "type": [], "criterion": []})
-    raw = pd.read_csv(path)
-    if solver == "liggghts":
-        kinds = raw["type"].to_numpy(int) - 1
-    elif solver == "yade":
-        table = np.load(folder / "bonds.npy", allow_pickle=False)
-        kinds = table["bond_type"][raw["bond"].to_numpy(int)] if len(raw) else np.zeros(0, int)
-    else:
-        raise CaseError("solver", f"expected one of {', '.join(SOLVERS)}, got {solver!r}")
-    return pd.DataFrame({"step": raw["step"].to_numpy(np.int64), "type": np.asarray(kinds, int),
-                         "criterion": raw["criterion"].astype(str).to_numpy()})
 
 
 def cost(store_row: dict, meta: dict) -> dict:

@@ -9,15 +9,37 @@ any speed-up, either solver and the measured test share one axis.
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from .errors import SolverError
-from .solvers.base import HISTORY_COLUMNS, History
 
 META_FILE = "run.json"
+
+# The history table both solvers produce, one row per output sample.
+HISTORY_COLUMNS = (
+    "time_s",             # physical test time: blade travel / real test speed (speed-up undone)
+    "displacement_m",     # blade travel since t = 0
+    "force_N",            # blade force along its motion, positive when the stem resists
+    "bonds_intact",       # count of unbroken bonds
+    "kinetic_energy_J",   # total kinetic energy of the particles
+)
+
+
+@dataclass
+class History:
+    """A force history plus what produced it."""
+
+    table: pd.DataFrame
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        missing = [c for c in HISTORY_COLUMNS if c not in self.table.columns]
+        if missing:
+            raise ValueError(f"history lacks columns {missing}")
 
 
 def run_meta(case, specimen, timestep: dict, rig) -> dict:
@@ -81,6 +103,15 @@ def read_breaks(directory: Path, name: str) -> pd.DataFrame:
     """Bond break events (CSV), empty when the run wrote none."""
     path = Path(directory) / name
     return pd.read_csv(path) if path.exists() else pd.DataFrame()
+
+
+def break_events(raw: pd.DataFrame, types) -> pd.DataFrame:
+    """A solver's break log as (step, bond type 0-based, criterion): the one table every solver's
+    template gives, whatever its own log's columns (``types`` in the log's row order)."""
+    if not len(raw):
+        return pd.DataFrame({"step": np.zeros(0, np.int64), "type": np.zeros(0, int), "criterion": []})
+    return pd.DataFrame({"step": raw["step"].to_numpy(np.int64), "type": np.asarray(types, int),
+                         "criterion": raw["criterion"].astype(str).to_numpy()})
 
 
 def save_csv(history: History, path: Path) -> None:

@@ -7,7 +7,7 @@ Two limits, the smaller wins, times the case's safety factor:
   sqrt(I / k_rot) for its twisting and bending springs, with the lighter particle's mass m
   and moment of inertia I = 0.4 m r^2, times the damping factor below when bonds are damped;
 - with contact.law = "linear", the contact springs too: sqrt(m / k_n) for every pair of particle
-  types and for each type on steel (``linear_contact.contact_spring_step``); the Rayleigh step is
+  types and for each type on steel (``contact_law.contact_spring_step``); the Rayleigh step is
   Hertz's own limit.
 
 Bond damping shortens the stable step. Explicit velocity Verlet with the damping force taken at
@@ -30,7 +30,7 @@ import numpy as np
 import scipy.sparse as sparse
 from scipy.sparse.linalg import eigsh
 
-from .linear_contact import contact_spring_step
+from .contact_law import contact_spring_step
 
 
 def rayleigh_step(radius_m: float, density_kg_m3: float, shear_modulus_Pa: float, poisson_ratio: float) -> float:

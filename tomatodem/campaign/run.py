@@ -1,5 +1,5 @@
 """The calibration campaign on a real solver: re-centre -> screen -> steepest ascent ->
-response surface -> optimum -> validation -> report (the paper's workflow, DESIGN.md §4).
+response surface -> optimum -> validation -> report (the paper's workflow; docs/architecture.md).
 
 Step 0, re-centring, is ours, not the paper's. The paper screens +-20 % around Table 1 because
 in EDEM those values give about the measured force. In our solvers they give about 2 % of it:
@@ -36,8 +36,7 @@ from ..errors import CaseError
 from ..jsonsafe import plain
 from ..rsm.fit import fit_second_order
 from ..rsm.solve import solve_target
-from ..runner.core import run_all
-from ..shear import PackingCache, shear_features, shear_request
+from ..simulate import simulate
 from . import steps
 from .steps import RESPONSE, code_name
 
@@ -81,7 +80,6 @@ class Campaign:
         self.store = Path(store)
         self.folder = Path(folder)
         self.progress = progress
-        self.cache = PackingCache(self.store)
         unknown = [c for c in config.factors if c.lower() not in FACTORS]
         if unknown:
             raise CaseError("factors", f"expected codes x1..x21, got {', '.join(unknown)}")
@@ -105,15 +103,19 @@ class Campaign:
         df.to_csv(path, index=False, float_format="%.10g")
         return path
 
-    def evaluate(self, cases, labels) -> list[dict | None]:
-        """Features of each case's shear test (None for a failed run the user allowed to drop)."""
+    def outcomes(self, cases, labels, progress: bool | None = None) -> list:
+        """Every solver answer of the campaign comes through here (the run store answers repeats)."""
         cfg = self.config
-        requests = [shear_request(c, cfg.solver, self.cache.specimen(c), label=lab) for c, lab in zip(cases, labels)]
-        results = run_all(self.store, requests, jobs=cfg.jobs, backend=cfg.backend, scheduler=cfg.scheduler,
-                          features=shear_features, progress=self.progress, allow_failed=cfg.allow_failed)
-        self.runs_done += len(results)
-        self.runs_ran += sum(not r.from_store for r in results)
-        return [r.features if r.ok else None for r in results]
+        outcomes = simulate(cases, cfg.solver, store=self.store, labels=labels, jobs=cfg.jobs,
+                            backend_name=cfg.backend, scheduler=cfg.scheduler,
+                            progress=self.progress if progress is None else progress, allow_failed=cfg.allow_failed)
+        self.runs_done += len(outcomes)
+        self.runs_ran += sum(o.run is not None and not o.from_store for o in outcomes)
+        return outcomes
+
+    def evaluate(self, cases, labels) -> list[dict | None]:
+        """Features of each case's test (None for a failed run the user allowed to drop)."""
+        return [o.features for o in self.outcomes(cases, labels)]
 
     def _responses(self, df: pd.DataFrame, feats: list[dict | None]) -> pd.DataFrame:
         df = df.copy()
@@ -143,9 +145,10 @@ class Campaign:
         from ..runner.store import RunStore
 
         probe = self.centre.with_values({"test.stroke_m": self.centre.test.stroke_m / PROBE_FRACTION})
-        request = shear_request(probe, self.config.solver, self.cache.specimen(probe), label={"step": "probe"})
-        run_all(self.store, [request], jobs=1, features=shear_features, progress=False)
-        row = RunStore(self.store).get(request.run_id)
+        (outcome,) = simulate([probe], self.config.solver, store=self.store, labels=[{"step": "probe"}], jobs=1,
+                              progress=False)
+        with RunStore(self.store) as store:
+            row = store.get(outcome.run_id)
         per_run = float(row["wall_s"]) * PROBE_FRACTION
         slots = min(self.config.jobs or os.cpu_count() or 1, os.cpu_count() or 1)
         runs = self.planned_runs()
@@ -382,9 +385,10 @@ class Campaign:
             models["table1"] = self.published
         seed = optimised.meta.seed
         replicas = [optimised.with_values({"meta.seed": seed + k}) for k in range(1, cfg.validation_seeds)]
-        feats = self.evaluate(list(models.values()) + replicas,
-                              [{"step": "validation", "model": m} for m in models]
-                              + [{"step": "validation", "model": "optimised", "seed": r.meta.seed} for r in replicas])
+        outcomes = self.outcomes(list(models.values()) + replicas,
+                                 [{"step": "validation", "model": m} for m in models]
+                                 + [{"step": "validation", "model": "optimised", "seed": r.meta.seed} for r in replicas])
+        feats = [o.features for o in outcomes]
         by_model = dict(zip(models, feats))
         seeds = pd.DataFrame({"packing_seed": [seed] + [r.meta.seed for r in replicas],
                               RESPONSE: [f["max_force_N"] if f else np.nan
@@ -398,7 +402,7 @@ class Campaign:
                     "second_time_s": float(physical.loc["second", "time_s"])}
         table = steps.validation_table({m: f or {} for m, f in by_model.items()}, measured)
         self.write_csv(table, "validation.csv")
-        self._validation_curves(models)
+        self._validation_curves(dict(zip(models, outcomes)))
         best = by_model["optimised"]["max_force_N"] if by_model["optimised"] else float("nan")
         error = 100 * steps.relative_error(best, cfg.target_N)
         self.say(f"  optimised model: {best:.4g} N against {cfg.target_N:g} N ({error:.2f} %)")
@@ -412,17 +416,10 @@ class Campaign:
         return {"measured": measured, "features": by_model, "optimised_force_N": best,
                 "optimised_error_pct": error, "table": table.to_dict(orient="records"), "across_packings": across}
 
-    def _validation_curves(self, models) -> None:
+    def _validation_curves(self, outcomes: dict) -> None:
         from ..curves import plot_force_curves
-        from ..solvers import backend
 
-        template, _ = backend(self.config.solver)
-        curves = {}
-        for name, case in models.items():
-            request = shear_request(case, self.config.solver, self.cache.specimen(case))
-            folder = self.store / "runs" / request.run_id[:2] / request.run_id
-            if folder.exists():
-                curves[name] = template.read(folder).table
+        curves = {name: o.history.table for name, o in outcomes.items() if o.ok}
         peaks = reference.table("peaks")
         phys = peaks[peaks["model"] == "physical"]
         plot_force_curves(curves, self.folder / "validation_curves.png", title="Validation: force against time",

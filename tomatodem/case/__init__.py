@@ -95,6 +95,12 @@ class Case(View):
             node[last] = value
         return Case(_strip_derived(doc))
 
+    def with_section(self, name: str, table: dict) -> "Case":
+        """A new case with the whole section ``name`` replaced by ``table`` (validated as a whole)."""
+        doc = _strip_derived(self.to_dict())
+        doc[name] = table
+        return Case(doc)
+
     def canonical_json(self) -> str:
         return json.dumps(self._data, sort_keys=True, separators=(",", ":"))
 

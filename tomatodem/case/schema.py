@@ -7,103 +7,10 @@ only from closed sets (or, for ``meta``, as plain single-line text that no deck 
 
 from __future__ import annotations
 
-import math
-import re
-from dataclasses import dataclass
-
-from ..errors import CaseError
+from ..fields import Choice, Flag, Num, Text
 
 LAYER_ORDER = ("pith", "xylem", "epidermis", "uniform")
 MODEL_LAYERS = {"enhanced": ("pith", "xylem", "epidermis"), "traditional": ("uniform",)}
-
-
-@dataclass(frozen=True)
-class Num:
-    """A finite number in [lo, hi]; ``lo_open``/``hi_open`` make an end exclusive."""
-
-    lo: float
-    hi: float
-    unit: str
-    doc: str
-    lo_open: bool = False
-    hi_open: bool = False
-    integer: bool = False
-
-    def range_text(self) -> str:
-        left = "(" if self.lo_open else "["
-        right = ")" if self.hi_open else "]"
-        kind = "an integer" if self.integer else "a number"
-        unit = f" {self.unit}" if self.unit else ""
-        fmt = (lambda v: str(int(v))) if self.integer else (lambda v: f"{v:g}")
-        return f"{kind} in {left}{fmt(self.lo)}, {fmt(self.hi)}{right}{unit}"
-
-    def check(self, field: str, value):
-        # bool is an int subclass in Python; `true` is never a valid number.
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise CaseError(field, f"expected {self.range_text()}, got {type(value).__name__} {value!r}")
-        if self.integer and not isinstance(value, int):
-            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
-        if not math.isfinite(value):
-            raise CaseError(field, f"expected {self.range_text()}, got {value!r} (not finite)")
-        too_low = value <= self.lo if self.lo_open else value < self.lo
-        too_high = value >= self.hi if self.hi_open else value > self.hi
-        if too_low or too_high:
-            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
-        return int(value) if self.integer else float(value)
-
-
-@dataclass(frozen=True)
-class Choice:
-    """One of a closed set of words."""
-
-    options: tuple[str, ...]
-    doc: str
-
-    def range_text(self) -> str:
-        return "one of " + ", ".join(repr(o) for o in self.options)
-
-    def check(self, field: str, value):
-        if not isinstance(value, str) or value not in self.options:
-            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
-        return value
-
-
-@dataclass(frozen=True)
-class Flag:
-    """true or false."""
-
-    doc: str
-
-    def range_text(self) -> str:
-        return "true or false"
-
-    def check(self, field: str, value):
-        if not isinstance(value, bool):
-            raise CaseError(field, f"expected true or false, got {value!r}")
-        return value
-
-
-_TEXT = re.compile(r"[ -~]{0,200}")  # printable ASCII, one line
-
-
-@dataclass(frozen=True)
-class Text:
-    """Free single-line text, for humans only (it never reaches a deck)."""
-
-    doc: str
-    pattern: str | None = None
-
-    def range_text(self) -> str:
-        if self.pattern:
-            return f"text matching {self.pattern}"
-        return "printable single-line text of at most 200 characters"
-
-    def check(self, field: str, value):
-        if not isinstance(value, str) or not _TEXT.fullmatch(value):
-            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
-        if self.pattern and not re.fullmatch(self.pattern, value):
-            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
-        return value
 
 
 def _material(what: str) -> dict:

@@ -6,6 +6,7 @@ refused too: a misspelt field silently falling back to a default is how calibrat
 
 from __future__ import annotations
 
+from ..effects import EFFECTS
 from ..errors import CaseError
 from ..rig import MIN_ARC_SEGMENT_M, corner_turn_rad
 from .schema import BOND_TYPE_FIELDS, LAYER_FIELDS, LAYER_ORDER, MODEL_LAYERS, SCHEMA
@@ -103,9 +104,6 @@ def _bonds(layer_names: tuple[str, ...], doc) -> dict:
 
 
 def _effects(doc) -> dict:
-    # Imported here: the catalog uses this package's rule classes, a module-level import is a cycle.
-    from ..effects import EFFECTS
-
     doc = _table("effects", doc)
     out = {}
     for name, params in doc.items():

@@ -5,7 +5,7 @@ from pathlib import Path
 import click
 
 from ..campaign.run import Campaign, CampaignConfig
-from ..shear import default_store
+from ..simulate import default_store
 from ..solvers import SOLVERS
 from ._output import emit, json_option
 

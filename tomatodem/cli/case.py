@@ -38,7 +38,10 @@ def validate(file, as_json):
 def list_(as_json):
     """The built-in cases."""
     names = builtin_names()
-    emit({"builtin": names}, as_json, text="\n".join(names))
+    described = {n: load_case(n).meta.description for n in names}
+    width = max(map(len, names))
+    emit({"builtin": names, "descriptions": described}, as_json,
+         text="\n".join(f"{n:<{width}}  {d}" for n, d in described.items()))
 
 
 def _rows(prefix, spec):

@@ -6,23 +6,17 @@ import click
 
 from ..case import load_case
 from ..checks import ROUNDOFF_TIMESTEP, segment_verdict, speedup_verdict
-from ..features import features
-from ..runner.core import run_all
-from ..shear import PackingCache, default_store, shear_features, shear_request
-from ..solvers import SOLVERS, backend
+from ..simulate import default_store, ensemble, full_length, simulate
+from ..solvers import SOLVERS
 from ._output import emit, json_option
 
 SPEEDUP_TOLERANCE_PCT = 3.0
 SEGMENT_TOLERANCE_PCT = 5.0
 
 
-def _histories(cases_lengths, solver, store, jobs, progress):
-    cache = PackingCache(store)
-    requests = [shear_request(c, solver, cache.specimen(c, length), label={"command": "check"})
-                for c, length in cases_lengths]
-    results = run_all(store, requests, jobs=jobs, features=shear_features, progress=progress)
-    template, _ = backend(solver)
-    return [template.read(r.folder).table for r in results], results
+def _outcomes(cases, solver, store, jobs, progress):
+    return simulate(cases, solver, store=store or default_store(), labels=[{"command": "check"}] * len(cases),
+                    jobs=jobs, progress=progress)
 
 
 _common = [
@@ -54,8 +48,8 @@ def speedup(case_name, solver, store, jobs, no_progress, as_json):
     case = load_case(case_name)
     half = case.with_values({"fidelity.speedup": max(case.fidelity.speedup / 2, 1.0)})
     twin = case.with_values({"fidelity.timestep_safety": case.fidelity.timestep_safety * (1 + ROUNDOFF_TIMESTEP)})
-    (fast, slow, fast_twin), _ = _histories([(case, None), (half, None), (twin, None)], solver,
-                                            store or default_store(), jobs, not no_progress)
+    fast, slow, fast_twin = (o.history.table for o in _outcomes([case, half, twin], solver, store, jobs,
+                                                                 not no_progress))
     verdict = speedup_verdict(slow, fast, fast_twin, SPEEDUP_TOLERANCE_PCT)
     result = {"case": case.meta.name, "speedup": case.fidelity.speedup, "half_speedup": half.fidelity.speedup,
               **verdict, "tolerance_pct": SPEEDUP_TOLERANCE_PCT}
@@ -78,10 +72,9 @@ def speedup(case_name, solver, store, jobs, no_progress, as_json):
 def segment(case_name, solver, store, jobs, no_progress, as_json, seeds):
     """The quick segment's peak force against the full-length stem's, as means over packing seeds."""
     case = load_case(case_name).with_values({"fidelity.preset": "quick"})
-    cases = [case.with_values({"meta.seed": case.meta.seed + k}) for k in range(seeds)]
-    tables, _ = _histories([(c, None) for c in cases] + [(c, case.stem.length_m) for c in cases], solver,
-                           store or default_store(), jobs, not no_progress)
-    peaks = [features(t)["max_force_N"] for t in tables]
+    cases = ensemble(case, range(case.meta.seed, case.meta.seed + seeds))
+    outcomes = _outcomes(cases + [full_length(c) for c in cases], solver, store, jobs, not no_progress)
+    peaks = [o.features["max_force_N"] for o in outcomes]
     verdict = segment_verdict(peaks[:seeds], peaks[seeds:], SEGMENT_TOLERANCE_PCT)
     result = {"case": case.meta.name, "segment_length_m": case.fidelity.segment_length_m,
               "full_length_m": case.stem.length_m, "seeds": seeds, **verdict, "tolerance_pct": SEGMENT_TOLERANCE_PCT}

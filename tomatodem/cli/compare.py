@@ -11,20 +11,16 @@ from .. import compare as cmp
 from ..case import load_case
 from ..curves import plot_force_curves
 from ..history import read_meta
-from ..runner.core import run_all
 from ..runner.store import RunStore
-from ..shear import PackingCache, default_store, shear_features, shear_request
-from ..solvers import backend
+from ..simulate import default_store, simulate
 from ._output import emit, json_option
 
 
 def run_both(case, store: Path, jobs: int, progress: bool):
-    """Both solvers on one specimen, in one run_all call so they run side by side."""
-    specimen = PackingCache(store).specimen(case)
-    requests = [shear_request(case, solver, specimen, label={"command": "compare", "case": case.meta.name})
-                for solver in cmp.SOLVERS]
-    results = run_all(store, requests, jobs=jobs, features=shear_features, progress=progress)
-    return specimen, dict(zip(cmp.SOLVERS, results))
+    """Both solvers on one specimen, in one simulate call so they run side by side."""
+    outcomes = simulate([case] * len(cmp.SOLVERS), list(cmp.SOLVERS), store=store,
+                        labels=[{"command": "compare"}] * len(cmp.SOLVERS), jobs=jobs, progress=progress)
+    return dict(zip(cmp.SOLVERS, outcomes))
 
 
 def _fmt(value) -> str:
@@ -144,15 +140,13 @@ def compare(case_name, mode, store, out, jobs, no_progress, as_json):
     case, overrides = cmp.mode_case(load_case(case_name), mode)
     store = store or default_store()
     out = out or Path(f"compare-{case.meta.name}-{mode}")
-    specimen, results = run_both(case, store, jobs, not no_progress)
-    histories, events, metas, rows = {}, {}, {}, {}
+    results = run_both(case, store, jobs, not no_progress)
+    specimen = results[cmp.SOLVERS[0]].specimen
     with RunStore(store) as opened:
-        for s, r in results.items():
-            template, _ = backend(s)
-            histories[s] = template.read(r.folder).table
-            events[s] = cmp.break_events(s, r.folder)
-            metas[s] = read_meta(r.folder)
-            rows[s] = opened.get(r.run_id)
+        rows = {s: opened.get(o.run_id) for s, o in results.items()}
+    histories = {s: o.history.table for s, o in results.items()}
+    events = {s: o.breaks for s, o in results.items()}
+    metas = {s: read_meta(o.folder) for s, o in results.items()}
     report = cmp.compare(histories, events, metas, rows, case)
     path = write_report(out, case, mode, overrides, specimen, results, report, histories)
     result = {"case": case.meta.name, "mode": mode,

@@ -5,7 +5,7 @@ from pathlib import Path
 import click
 
 from ..case import load_case
-from ..shear import PackingCache, default_store
+from ..simulate import PackingCache, deck_request, default_store, full_length
 from ..solvers import SOLVERS, backend
 from ._output import emit, fail, json_option
 
@@ -14,24 +14,30 @@ from ._output import emit, fail, json_option
 @click.option("--solver", type=click.Choice(SOLVERS), required=True)
 @click.option("--case", "case_name", required=True, help="Built-in case name or TOML file.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Folder to create.")
-@click.option("--full-length", is_flag=True, help="The whole stem (paper fidelity) instead of the case's preset.")
+@click.option("--full-length", "whole", is_flag=True, help="The whole stem (paper fidelity) instead of the case's preset.")
 @click.option("--plain-contacts", is_flag=True, help="No bonds: plain Hertz contacts only (for cost comparisons).")
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Where specimens are cached (default: $TOMATODEM_STORE or ./runs).")
 @json_option
-def deck(solver, case_name, out, full_length, plain_contacts, store, as_json):
+def deck(solver, case_name, out, whole, plain_contacts, store, as_json):
     """Write the shear-test deck of CASE for SOLVER into a new folder OUT."""
     case = load_case(case_name)
+    if whole:
+        case = full_length(case)
     if out.exists() and any(out.iterdir()):
         fail(f"--out: {out} exists and is not empty; choose a new folder")
-    template, profile = backend(solver)
-    length = case.stem.length_m if full_length else None
-    specimen = PackingCache(store or default_store()).specimen(case, length)
+    _, profile = backend(solver)
+    specimen = PackingCache(store or default_store()).specimen(case)
+    # The very request `tomatodem shear` runs: the same bytes, physical effects included.
+    request = deck_request(case, solver, specimen, bonded=not plain_contacts)
     # Written beside the target and renamed into place, so a failure leaves nothing half-written.
     tmp = out.with_name(out.name + ".partial")
     if tmp.exists():
         fail(f"--out: {tmp} is left from an interrupted write; remove it first")
-    names = template.write(case, specimen, tmp, bonded=not plain_contacts)
+    names = list(request.files)
+    for name, data in request.files.items():
+        (tmp / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp / name).write_bytes(data)
     if out.exists():
         out.rmdir()
     tmp.rename(out)

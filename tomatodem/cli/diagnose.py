@@ -12,7 +12,7 @@ from ..diagnosis.measured import load_measured
 from ..diagnosis.recalibrate import RESPONSES
 from ..effects import EFFECTS_CATALOG
 from ..errors import CaseError
-from ..shear import default_store
+from ..simulate import default_store
 from ..solvers import SOLVERS
 from ..jsonsafe import plain
 from ._output import emit, json_option

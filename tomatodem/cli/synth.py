@@ -9,7 +9,7 @@ from ..diagnosis.core import Simulator
 from ..diagnosis.synth import effects_table, noisy_curve
 from ..effects import measured_curve, with_effects
 from ..errors import SolverError
-from ..shear import default_store
+from ..simulate import default_store
 from ..solvers import SOLVERS
 from ._output import emit, json_option
 

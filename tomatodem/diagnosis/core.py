@@ -1,4 +1,4 @@
-"""The diagnosis (DESIGN.md §5): residual -> candidate effects fitted -> compared on held-out data
+"""The diagnosis (docs/diagnosis.md): residual -> candidate effects fitted -> compared on held-out data
 and by an information criterion -> the winner added and refitted -> error before and after.
 
 Fitting, per kind of effect:
@@ -29,9 +29,7 @@ import numpy as np
 from ..effects import EFFECTS_CATALOG, MEASUREMENT, measured_curve, physical_only, with_effects
 from ..errors import CaseError
 from ..features import smoothing_window
-from ..runner.core import run_all
-from ..shear import PackingCache, shear_features, shear_request
-from ..solvers import backend
+from ..simulate import PackingCache, deck_request, simulate
 from . import stats
 from .recalibrate import RESPONSES, Recalibration, recalibrate
 from .targets import CurveTarget, PeaksTarget
@@ -48,7 +46,6 @@ class Simulator:
 
     def __init__(self, store, solver: str = "liggghts", jobs: int | None = None, progress: bool = False):
         self.store, self.solver, self.jobs, self.progress = store, solver, jobs, progress
-        self.template, _ = backend(solver)
         self.requested: set = set()   # distinct run ids asked for, from the store or fresh
         self.ran: set = set()         # of which the solver ran (a set: a batch may ask for one run twice)
 
@@ -56,18 +53,11 @@ class Simulator:
     def fresh(self) -> int:
         return len(self.ran)
 
-    def requests(self, cases: list) -> list:
-        cases = [physical_only(c) for c in cases]
-        # A specimen per case: its per-bond values come from the case (a recalibration scales them);
-        # the packing itself is read from the cache.
-        cache = PackingCache(self.store)
-        return [shear_request(c, self.solver, cache.specimen(c), label={"command": "diagnose", "case": c.meta.name})
-                for c in cases]
-
     def refusal(self, case) -> str | None:
         """Why the solver cannot run ``case`` (e.g. YADE has no viscous bond damping), or None."""
+        case = physical_only(case)
         try:
-            self.requests([case])
+            deck_request(case, self.solver, PackingCache(self.store).specimen(case))
         except CaseError as exc:
             return str(exc)
         return None
@@ -80,27 +70,20 @@ class Simulator:
         too short an arc for LIGGGHTS)."""
         if not cases:
             return []
-        requests, refused = [], {}
-        for k, case in enumerate(cases):
-            try:
-                requests += self.requests([case])
-            except CaseError as exc:
-                refused[k] = f"refused: {exc}"
-        results = iter(run_all(self.store, requests, jobs=self.jobs, features=shear_features,
-                               progress=self.progress, allow_failed=True))
+        # Measurement effects never reach a solver: a case with one is the same run as without.
+        outcomes = simulate([physical_only(c) for c in cases], self.solver, store=self.store,
+                            labels=[{"command": "diagnose"}] * len(cases), jobs=self.jobs,
+                            progress=self.progress, allow_failed=True)
         out = []
-        for k in range(len(cases)):
-            if k in refused:
-                out.append(refused[k])
+        for o in outcomes:
+            if o.run is not None:
+                self.requested.add(o.run_id)
+                if not o.from_store:
+                    self.ran.add(o.run_id)
+            if not o.ok:
+                out.append(o.reason or "failed")
                 continue
-            r = next(results)
-            self.requested.add(r.run_id)
-            if not r.from_store:
-                self.ran.add(r.run_id)
-            if not r.ok:
-                out.append(r.reason or "failed")
-                continue
-            t = self.template.read(r.folder).table
+            t = o.history.table
             out.append((t["time_s"].to_numpy(float), t["force_N"].to_numpy(float)))
         return out
 

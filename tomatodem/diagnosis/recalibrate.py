@@ -1,4 +1,4 @@
-"""Recalibration after a physical effect is added (DESIGN.md §5, step 4).
+"""Recalibration after a physical effect is added (docs/diagnosis.md).
 
 The case was calibrated, without the effect, to one response: a peak force (the campaign's
 F_N is the largest force of the curve). A physical effect changes forces, so the calibrated

@@ -1,4 +1,4 @@
-"""The catalog of model effects the calibrated model may lack (DESIGN.md §5).
+"""The catalog of model effects the calibrated model may lack (docs/diagnosis.md).
 
 Each effect is a declared, switchable section of a case, ``[effects.NAME]`` with its own
 parameters (``Num`` rules, so the case validator checks them like any other field). Two kinds:
@@ -9,8 +9,9 @@ parameters (``Num`` rules, so the case validator checks them like any other fiel
   or per-particle/per-bond arrays of the specimen before any deck is written, so LIGGGHTS and
   YADE both get exactly the same change.
 
-This module imports nothing of ``tomatodem.case`` but its rule classes: the validator imports
-the catalog, so the catalog must not import the validator.
+This module imports nothing of ``tomatodem.case``: the case validator imports the catalog, so
+the catalog declares its parameters with the field rules of ``tomatodem.fields`` and changes a
+case only through the case's own methods.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..case.schema import Num
+from ..fields import Num
 from ..errors import CaseError
 
 MEASUREMENT = "measurement"
@@ -197,22 +198,12 @@ def apply_physical(case, specimen):
     return case, specimen
 
 
-def _with_effects_table(case, effects: dict):
-    import tomllib
-
-    from ..case import Case  # here, not at the top: the case package imports this catalog
-
-    doc = tomllib.loads(case.to_toml())
-    doc["effects"] = effects
-    return Case(doc)
-
-
 def with_effects(case, effects: dict):
     """A new validated case with ``effects`` ({name: {parameter: value}}) declared on top of its own."""
     merged = case.effects.to_dict()
     for name, params in effects.items():
         merged[name] = {**merged.get(name, {}), **params}
-    return _with_effects_table(case, merged)
+    return case.with_section("effects", merged)
 
 
 def physical_only(case):
@@ -220,7 +211,7 @@ def physical_only(case):
     measurement effect declared is the same run (and run id) as one without."""
     effects = case.effects.to_dict()
     kept = {n: p for n, p in effects.items() if EFFECTS_CATALOG[n].kind == PHYSICAL}
-    return case if kept == effects else _with_effects_table(case, kept)
+    return case if kept == effects else case.with_section("effects", kept)
 
 
 __all__ = ["EFFECTS", "EFFECTS_CATALOG", "Effect", "MEASUREMENT", "PHYSICAL", "apply_physical", "axial_factor",

@@ -10,38 +10,8 @@ old result). Neither knows about the other; the runner joins them.
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
-
-import pandas as pd
-
-def youngs_modulus(shear_modulus_Pa: float, poisson_ratio: float) -> float:
-    """The paper's Eq. 1 solved for E, as both decks take it."""
-    return 2.0 * shear_modulus_Pa * (1.0 + poisson_ratio)
-
-
-# The history table both solvers produce, one row per output sample.
-HISTORY_COLUMNS = (
-    "time_s",             # physical test time: blade travel / real test speed (speed-up undone)
-    "displacement_m",     # blade travel since t = 0
-    "force_N",            # blade force along its motion, positive when the stem resists
-    "bonds_intact",       # count of unbroken bonds
-    "kinetic_energy_J",   # total kinetic energy of the particles
-)
-
-
-@dataclass
-class History:
-    """A force history plus what produced it."""
-
-    table: pd.DataFrame
-    meta: dict = field(default_factory=dict)
-
-    def __post_init__(self):
-        missing = [c for c in HISTORY_COLUMNS if c not in self.table.columns]
-        if missing:
-            raise ValueError(f"history lacks columns {missing}")
 
 
 class Template(Protocol):
@@ -50,8 +20,11 @@ class Template(Protocol):
     def write(self, case, specimen, directory: Path) -> list[str]:
         """Write the deck folder; return the file names written, relative to ``directory``."""
 
-    def read(self, directory: Path) -> History:
-        """Parse a finished run folder."""
+    def read(self, directory: Path):
+        """Parse a finished run folder into a ``tomatodem.history.History``."""
+
+    def break_events(self, directory: Path):
+        """The run's bond breaks as ``history.break_events`` gives them: (step, type 0-based, criterion)."""
 
 
 class Profile(Protocol):

@@ -31,7 +31,7 @@ BOND_POINTS = ("split", "middle")
 
 @dataclass(frozen=True)
 class BondSpec:
-    """One bond of the EDEM model (DESIGN.md §3)."""
+    """One bond of the EDEM model (docs/bond-model.md)."""
 
     kn_N_m3: float
     ks_N_m3: float

@@ -1,4 +1,4 @@
-"""LIGGGHTS backend: Debian's LIGGGHTS plus the project's bond fix (solvers/liggghts)."""
+"""LIGGGHTS backend: Debian's LIGGGHTS plus the project's bond fix (liggghts-fix/)."""
 
 from .profile import LiggghtsProfile
 from .template import LiggghtsTemplate

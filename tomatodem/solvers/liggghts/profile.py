@@ -1,6 +1,6 @@
 """The LIGGGHTS executable: Debian's libliggghts.so plus the project's fixes.
 
-``build/liggghts-tomatodem`` is built from ``solvers/liggghts`` by ``make`` (seconds); it
+``build/liggghts-tomatodem`` is built from ``liggghts-fix/`` by ``make`` (seconds); it
 takes the same command line as ``liggghts`` and answers ``--version`` with the hash of the
 sources it was built from. Runs are serial: one process per run, parallelism comes from
 running many decks at once.
@@ -18,7 +18,7 @@ from ... import REPO_ROOT
 from ...errors import SolverError
 from ..base import file_sha256
 
-SOURCE_DIR = REPO_ROOT / "solvers" / "liggghts"
+SOURCE_DIR = REPO_ROOT / "liggghts-fix"
 EXECUTABLE = REPO_ROOT / "build" / "liggghts-tomatodem"
 # Dynamically linked: results depend on Debian's library as much as on our binary.
 LIBRARY = Path("/usr/lib/x86_64-linux-gnu/libliggghts.so.3")
@@ -53,7 +53,7 @@ class LiggghtsProfile:
 
     def _require(self) -> None:
         if not self.executable.exists():
-            raise SolverError(f"{self.executable} is missing: run `make launcher` (or `make -C solvers/liggghts`)")
+            raise SolverError(f"{self.executable} is missing: run `make launcher` (or `make -C liggghts-fix`)")
 
     @cached_property
     def version(self) -> str:

@@ -15,10 +15,9 @@ import pandas as pd
 
 from ... import history as hist
 from ...errors import SolverError
-from ...linear_contact import pair_stiffness
+from ...contact_law import pair_stiffness, youngs_modulus
 from ...rig import BOX_MARGIN_M, build_rig, write_stl
 from ...timestep import time_step
-from ..base import History, youngs_modulus
 from ..render import num, num_column, render
 from .bondfile import write_bond_file
 
@@ -166,7 +165,7 @@ class LiggghtsTemplate:
         files.append(hist.write_meta(directory, meta))
         return files
 
-    def read(self, directory: Path) -> History:
+    def read(self, directory: Path) -> hist.History:
         meta, data = hist.read_samples(directory, HISTORY_FILE)
         atoms = data[:, 4]
         if np.any(atoms != meta["particles"]):
@@ -176,3 +175,9 @@ class LiggghtsTemplate:
     @staticmethod
     def read_breaks(directory: Path) -> pd.DataFrame:
         return hist.read_breaks(directory, BREAKS_FILE)
+
+    @classmethod
+    def break_events(cls, directory: Path) -> pd.DataFrame:
+        """Breaks as (step, type 0-based, criterion); the fix logs the bond type 1-based."""
+        raw = cls.read_breaks(directory)
+        return hist.break_events(raw, raw["type"].to_numpy(int) - 1 if len(raw) else [])

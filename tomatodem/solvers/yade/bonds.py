@@ -1,5 +1,5 @@
 """The per-bond table a YADE script reads (``bonds.npy``): the EDEM bond's springs and
-strengths (DESIGN.md §3) expressed in the quantities YADE's CohFrictPhys holds, and the
+strengths (docs/bond-model.md) expressed in the quantities YADE's CohFrictPhys holds, and the
 contact stiffness the script adds while bonded particles touch.
 
 Springs: normal k_n A, shear k_s A, twist k_s J, bending k_n J/2, with A = pi R_b^2 and

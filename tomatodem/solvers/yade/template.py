@@ -16,10 +16,9 @@ import pandas as pd
 
 from ... import history as hist
 from ...errors import CaseError
-from ...linear_contact import FACET_RADIUS_FACTOR, stiffness
+from ...contact_law import FACET_RADIUS_FACTOR, stiffness, youngs_modulus
 from ...rig import build_rig, convex_pieces
 from ...timestep import time_step
-from ..base import History, youngs_modulus
 from ..render import render
 from .bonds import bond_table, write_bond_table
 from .profile import SCRIPT
@@ -126,13 +125,23 @@ class YadeTemplate:
         meta.update(solver=self.solver, bonded=bonded)
         return ["particles.npy", "bonds.npy", "blade.npy", "anvil.npy", SCRIPT, hist.write_meta(directory, meta)]
 
-    def read(self, directory: Path) -> History:
+    def read(self, directory: Path) -> hist.History:
         meta, data = hist.read_samples(directory, HISTORY_FILE, delimiter=",")
         return hist.from_steps(meta, data[:, 0], data[:, 1], data[:, 2], data[:, 3])
 
     @staticmethod
     def read_breaks(directory: Path) -> pd.DataFrame:
         return hist.read_breaks(directory, BREAKS_FILE)
+
+    @classmethod
+    def break_events(cls, directory: Path) -> pd.DataFrame:
+        """Breaks as (step, type 0-based, criterion); the script logs the bond's row in
+        bonds.npy, whose bond_type is 0-based."""
+        raw = cls.read_breaks(directory)
+        if not len(raw):
+            return hist.break_events(raw, [])
+        table = np.load(Path(directory) / "bonds.npy", allow_pickle=False)
+        return hist.break_events(raw, table["bond_type"][raw["bond"].to_numpy(int)])
 
 
 TEMPLATE = YadeTemplate()

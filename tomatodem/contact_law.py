@@ -1,4 +1,6 @@
-"""The linear contact law (``contact.law = "linear"``): YADE's FrictPhys springs, reproduced for LIGGGHTS.
+"""The stem's contact laws: Young's modulus from the case's G and nu (the paper's Eq. 1, as both
+solvers' Hertz laws take it), and the linear law (``contact.law = "linear"``): YADE's FrictPhys
+springs, reproduced for LIGGGHTS.
 
 YADE's ``Ip2_FrictMat_FrictMat_FrictPhys`` gives each contact k_n = 2 k_a k_b / (k_a + k_b) with
 k_i = E_i R_i, and k_s the same with k_i = E_i nu_i R_i, where R_1, R_2 are the contact geometry's
@@ -15,12 +17,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .solvers.base import youngs_modulus
 
 # Ig2_Facet_Sphere_ScGeom's reference radius of the facet, in sphere radii (YADE 2023.02a, read from
 # the geometry of a sphere-facet contact): hertzian=False, hertzian=True. The YADE deck's rig is made of
 # polyhedra, and its RigRadius pass gives every rig contact this radius (templates/yade/rig.py.j2).
 FACET_RADIUS_FACTOR = {False: 2.0, True: 1e8}
+
+
+def youngs_modulus(shear_modulus_Pa: float, poisson_ratio: float) -> float:
+    """The paper's Eq. 1 solved for E, as both decks take it."""
+    return 2.0 * shear_modulus_Pa * (1.0 + poisson_ratio)
 
 
 def harmonic(a, b):

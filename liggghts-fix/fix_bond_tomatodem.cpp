@@ -262,7 +262,7 @@ struct BondLanes {
   WideVec force, torque_a, torque_b;  // force on b (a gets -force); torques: b gets +torque_b, a -torque_a
 };
 
-// The bond law of DESIGN.md section 3 on every lane (conventions: top of this file).
+// The bond law of docs/bond-model.md on every lane (conventions: top of this file).
 KERNEL void bond_law(BondLanes &s, double dt, bool advance, bool damped, bool middle) {
   const Wide len = root(dot(s.d, s.d));
   const WideVec n = (1.0 / len) * s.d;

@@ -13,7 +13,7 @@
 # that 32-byte vectors would be passed differently under AVX; the fix's vectors never leave
 # its own file.
 
-ROOT     := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))/../..)
+ROOT     := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))/..)
 BUILD    := $(ROOT)/build
 TARGET   := $(BUILD)/liggghts-tomatodem
 SRCDIR   := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))

@@ -83,3 +83,28 @@ def test_full_length_is_the_paper_preset():
     case = load_case("paper-enhanced")
     assert full_length(case).fidelity.preset == "paper"
     assert full_length(case).with_values({"fidelity.preset": case.fidelity.preset}).digest == case.digest
+
+
+def test_the_case_to_results_chain_lives_in_one_module():
+    """Running solvers, applying physical effects and reading run folders happen in
+    tomatodem/simulate.py alone (the runner itself aside); commands and studies call simulate."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    calls = re.compile(r"\b(run_all|apply_physical)\(|template\.read\(|\.read_breaks\(")
+    found = {}
+    for path in sorted([*(root / "tomatodem").rglob("*.py"), *(root / "studies").rglob("*.py")]):
+        rel = path.relative_to(root).as_posix()
+        if rel.startswith("tomatodem/runner/") or rel == "tomatodem/simulate.py":
+            continue
+        lines = [n for n, line in enumerate(path.read_text().splitlines(), 1)
+                 if calls.search(line) and not line.lstrip().startswith(("#", "def "))]
+        if lines:
+            found[rel] = lines
+    # The effects catalog defines apply_physical; the templates define their own readers.
+    allowed = {"tomatodem/effects/__init__.py", "tomatodem/solvers/liggghts/template.py",
+               "tomatodem/solvers/yade/template.py"}
+    assert set(found) <= allowed, found
+    text = (root / "tomatodem" / "simulate.py").read_text()
+    assert "run_all(" in text and "apply_physical(" in text

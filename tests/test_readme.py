@@ -209,3 +209,13 @@ def test_historical_word_check_can_fail():
     assert HISTORICAL.search("the peak was 28.93 N before the Hilbert order")
     assert DATED.search("re-run on 2026-12-17")
     assert not HISTORICAL.search("error before and after")
+
+
+def test_nothing_points_outside_the_repository():
+    """The repository's own documents say what it is: no design notes or machine paths outside it."""
+    outside = re.compile(r"\.\./shared|DESIGN\.md|/work/")
+    files = [p for pattern in ("*.md", "*.py", "*.toml", "*.j2")
+             for p in ROOT.rglob(pattern) if not {".venv", "build", "runs"} & set(p.relative_to(ROOT).parts)]
+    hits = [f"{p.relative_to(ROOT)}:{n}" for p in files if p != Path(__file__)
+            for n, line in enumerate(p.read_text(errors="replace").splitlines(), 1) if outside.search(line)]
+    assert not hits, hits

@@ -160,7 +160,7 @@ def test_built_in_cases_are_the_ones_listed():
     listed = re.findall(r"^- `([a-z0-9.-]+)`:", _section("Case files"), re.M)
     result = CliRunner().invoke(cli, ["case", "list", "--json"])
     assert result.exit_code == 0, result.output
-    assert sorted(listed) == sorted(json.loads(result.output)), (listed, result.output)
+    assert sorted(listed) == sorted(json.loads(result.output)["builtin"]), (listed, result.output)
 
 
 def test_specimen_figure_is_what_the_command_builds():

@@ -227,7 +227,7 @@ def mode_case(case, mode: str):
 def cut_phase_end_m(case) -> float:
     """Blade travel at which the cut phase ends: the blade edge one largest-particle diameter above
     the anvil top (the stem lies on the anvil). From there the last particles are pinched between
-    edge and slot, which the README measures to be stochastic (it occurs in some runs, not others)."""
+    edge and slot, which is stochastic (it occurs in some runs, not others: docs/compare.md, "Which peak")."""
     largest = max(case.get(f"layers.{name}.particle_diameter_m") for name in case.layer_names)
     return case.test.initial_gap_m + case.stem.diameter_m - largest
 

@@ -67,7 +67,7 @@ SCHEMA: dict[str, dict] = {
                                 "rolling spring capped at the rolling friction torque, as YADE's Mindlin law; cdt: "
                                 "a constant torque against the relative spin (EDEM's standard model), which "
                                 "chatters under explicit integration and makes the quasi-static force depend on the "
-                                "time step and speed-up (README, Fidelity presets); YADE takes epsd2 only"),
+                                "time step and speed-up (docs/journal.md, 'Fidelity presets'); YADE takes epsd2 only"),
         "stem_stem": _contact("stem on stem"),
         "stem_steel": _contact("stem on steel"),
     },

@@ -85,7 +85,7 @@ def write_report(out: Path, case, mode: str, overrides, specimen, results, repor
     lines += ["![force](force.png)", "", "## Features", "",
               f"The cut peak is the largest smoothed force while the blade edge is more than one largest-particle "
               f"diameter above the anvil (travel ≤ {1e3 * report['cut_phase_end_m']:.2f} mm): the paper's first "
-              "peak without the final pinch at the anvil, which is stochastic (README).", "",
+              "peak without the final pinch at the anvil, which is stochastic (docs/compare.md).", "",
               f"| feature | unit | {ref} | {oth} | difference | relative |", "| --- | --- | --- | --- | --- | --- |"]
     for row in report["differences"]:
         lines.append(f"| {row['feature']} | {row['unit']} | {_fmt(row[ref])} | {_fmt(row[oth])} | "

@@ -2,42 +2,49 @@
 
 import pytest
 
-from tomatodem.campaign.steps import (CONFIRMATION_REACH, MIN_FRACTION_OF_CENTRE, ascent_step, bracket,
-                                      bracketing_step, centre_replicate_index, coded_floor, confirmation_step,
-                                      response_surface_design, screen_design, validation_table)
+from tomatodem.campaign.steps import (CONFIRMATION_REACH, MIN_FRACTION_OF_CENTRE, bracket, bracketing_step,
+                                      centre_replicate_index, clamp_to_valid, coded_floor, confirmation_step,
+                                      extra_mids, factor_scale, path_step, response_surface_design, screen_design,
+                                      validation_features)
 from tomatodem.case import load_case
 from tomatodem.errors import CaseError
 
 
-def test_bracket_is_the_closest_point_and_its_neighbours():
-    # The paper's Table 4: trial 2 (29.8 N) is closest to 28.9 N, trials 1 and 3 bound it.
-    b = bracket([27.4, 29.8, 32.3, 33.9, 36.2, 38.5], 28.9)
+def test_bracket_is_the_least_objective_and_its_neighbours():
+    # The paper's Table 4 as an objective ((F - 28.9) / 1)^2: trial 2 (29.8 N) is least, trials 1 and 3 bound it.
+    b = bracket([(f - 28.9) ** 2 for f in [27.4, 29.8, 32.3, 33.9, 36.2, 38.5]])
     assert (b["closest"], b["low"], b["high"], b["reached"]) == (1, 0, 2, True)
 
 
 def test_bracket_at_the_end_of_a_path_that_never_reaches():
-    b = bracket([1.0, 2.0, 3.0], 10.0)
+    b = bracket([(f - 10.0) ** 2 for f in [1.0, 2.0, 3.0]])
     assert (b["closest"], b["low"], b["high"], b["reached"]) == (2, 1, 2, False)
 
 
-def test_ascent_step_is_the_papers_unit_when_the_target_is_near():
-    assert ascent_step({"X3": 2.45, "X8": 0.48}, 27.4, 28.9, 6, 0.2) == 1.0
+def test_path_step_is_the_papers_unit_when_the_minimum_is_near():
+    assert path_step(1.5, [1.0, 0.2], [True, True], 6, 0.2) == 1.0
 
 
-def test_ascent_step_grows_to_reach_a_far_target_halfway():
-    coef = {"X3": 0.2, "X21": 0.1}
-    step = ascent_step(coef, 1.0, 29.0, 6, 0.2)
-    # The plane's response per coded unit of X3 along the path is (0.2^2 + 0.1^2) / 0.2.
-    per_unit = (0.04 + 0.01) / 0.2
-    assert 1.0 + per_unit * step * 2.5 == pytest.approx(29.0)
+def test_path_step_grows_to_reach_a_far_minimum_halfway():
+    # The objective's minimum 10 key units away on a 6-point path: halfway is 2.5 steps.
+    assert path_step(10.0, [1.0, 0.5], [True, True], 6, 0.2) == pytest.approx(4.0)
 
 
-def test_ascent_step_keeps_falling_factors_positive():
-    coef = {"X3": 1.0, "X8": -0.5}
-    step = ascent_step(coef, 0.0, 1e6, 6, 0.2)
-    # X8 moves by -0.5 * step per point: after 5 points it sits at the floor.
-    x8_last = -0.5 * step * 5
-    assert 1 + 0.2 * x8_last == pytest.approx(MIN_FRACTION_OF_CENTRE)
+def test_path_step_keeps_falling_paper_factors_positive_and_ignores_extras():
+    step = path_step(1e6, [1.0, -0.5], [True, True], 6, 0.2)
+    # The falling factor moves by -0.5 * step per point: after 5 points it sits at the floor.
+    assert 1 + 0.2 * (-0.5 * step * 5) == pytest.approx(MIN_FRACTION_OF_CENTRE)
+    # An extra factor falling is clamped to its valid range instead, so it does not cap the step.
+    assert path_step(100.0, [1.0, -0.5], [True, False], 6, 0.2) == pytest.approx(40.0)
+
+
+def test_extra_factors_have_their_own_ranges_and_are_clamped_to_valid_ones():
+    case = load_case("paper-enhanced")
+    assert factor_scale(case, "x23", 0.2) == pytest.approx((1.5, 0.25))          # contact radius factor 1.25..1.75
+    assert factor_scale(case, "x3", 0.2) == pytest.approx((2.0e8, 0.4e8))        # +-20 % of Table 1's 2e8
+    assert extra_mids(["x3", "x24"]) == {"effects.void_pith.void_radius_m": 5e-4}
+    clamped = clamp_to_valid({"bonds.contact_radius_factor": 2.4, "effects.void_pith.void_radius_m": -1e-4}, ["x23", "x24"])
+    assert clamped == {"bonds.contact_radius_factor": 1.95, "effects.void_pith.void_radius_m": 0.0}
 
 
 def test_screen_design_natural_levels_are_plus_minus_twenty_percent():
@@ -55,16 +62,13 @@ def test_two_factor_surface_design_is_the_3x3_grid_plus_centres():
     assert sorted(idx[idx >= 0]) == [0, 1, 2]
 
 
-def test_validation_errors_in_percent():
-    table = validation_table({"m": {"first_peak_force_N": 10.4, "first_peak_time_s": 2.63,
-                                    "max_force_N": 28.9 * 1.1, "max_force_time_s": 3.93}},
-                             {"first_force_N": 20.8, "first_time_s": 2.63, "second_force_N": 28.9,
-                              "second_time_s": 3.93})
-    row = table.iloc[0]
-    assert row["first_force_N_error_pct"] == pytest.approx(50.0)
-    assert row["second_force_N_error_pct"] == pytest.approx(10.0)
-    assert row["second_time_s_error_pct"] == pytest.approx(0.0)
-
+def test_validation_features_are_mean_sd_n_and_the_error_of_the_mean():
+    out = validation_features({"max_force_N": [27.0, 31.0, float("nan")], "first_peak_time_s": [2.63]},
+                              {"max_force_N": 28.9, "first_peak_time_s": 2.63})
+    m = out["max_force_N"]
+    assert (m["measured"], m["mean"], m["n"]) == (28.9, 29.0, 2)
+    assert m["sd"] == pytest.approx(8 ** 0.5) and m["error_pct"] == pytest.approx(100 * 0.1 / 28.9)
+    assert out["first_peak_time_s"]["error_pct"] == 0.0 and out["first_peak_time_s"]["n"] == 1
 
 
 def test_confirmation_step_is_newton_along_the_gradient_and_stays_near_the_region():

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from tomatodem.case.factors import FACTORS
+from tomatodem.case.factors import ALL_FACTORS
 from tomatodem.case.schema import BOND_TYPE_FIELDS, LAYER_FIELDS, SCHEMA
 
 DOC = (Path(__file__).resolve().parent.parent / "docs" / "case.md").read_text()
@@ -24,5 +24,5 @@ def test_every_schema_field_is_documented():
 
 
 def test_every_factor_is_documented():
-    for f in FACTORS.values():
+    for f in ALL_FACTORS.values():
         assert f"| {f.code} | `{f.field}` |" in DOC

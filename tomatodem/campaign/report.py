@@ -1,5 +1,6 @@
 """The campaign report: Markdown beside the CSVs and PNGs of the campaign folder, with the
-paper's own numbers next to ours."""
+paper's own numbers next to ours. Every response is an ensemble mean over the campaign's
+packings, shown as mean +- sd (n)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import reference
+from .targets import FEATURES
 
 
 def _fmt(v) -> str:
@@ -27,6 +29,27 @@ def md_table(df: pd.DataFrame, columns: list[str] | None = None) -> str:
     return "\n".join(lines)
 
 
+def _pm(mean, sd, n) -> str:
+    """mean +- sd (n); a single packing has no sd."""
+    if not (isinstance(mean, float) and math.isfinite(mean)):
+        return "–"
+    if not (isinstance(sd, float) and math.isfinite(sd)):
+        return f"{mean:.4g} ({int(n)})" if isinstance(n, (int, float)) and math.isfinite(n) else f"{mean:.4g}"
+    return f"{mean:.4g} ± {sd:.2g} ({int(n)})"
+
+
+def ensemble_table(df: pd.DataFrame, factors: list[str], features=FEATURES) -> str:
+    """A design's points: factors, then each Fig. 9 number as mean ± sd (n), then the objective."""
+    columns = [c for c in factors if c in df] + list(features) + ["objective"]
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    for _, row in df.iterrows():
+        cells = [_fmt(row[c]) for c in factors if c in df]
+        cells += [_pm(row[f], row[f"{f}_sd"], row[f"{f}_n"]) for f in features]
+        cells.append(_fmt(row["objective"]))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _recentre_section(folder: Path, recentre: dict) -> list[str]:
     if "scales" not in recentre:
         return ["Step 0 (re-centring) was off: the screen is centred on the case's values as given.", ""]
@@ -35,8 +58,8 @@ def _recentre_section(folder: Path, recentre: dict) -> list[str]:
         "",
         "At Table 1's values our solvers give a few per cent of the measured force: the contacts carry the "
         "load and the bonds barely matter, so a ±20 % screen there sees only the packing's randomness. One "
-        "common multiplier of every bond's k_n and k_s (Table 1's ratios kept) is searched first, and the "
-        "whole workflow below runs around it (`centre.toml`).",
+        "common multiplier of every bond's k_n and k_s (Table 1's ratios kept) is searched first, on the "
+        "ensemble mean of the largest force, and the whole workflow below runs around it (`centre.toml`).",
         "",
         md_table(pd.read_csv(folder / "recentre.csv")),
         "",
@@ -45,51 +68,83 @@ def _recentre_section(folder: Path, recentre: dict) -> list[str]:
     ]
 
 
-def _confirmation_section(folder: Path, confirmation: dict) -> list[str]:
-    runs = confirmation["runs"]
-    if not runs:
-        return []
-    lines = ["Confirmation on the campaign's own packing (`confirmation.csv`): run 0 is the surface's optimum; "
-             "when it misses the target by more than 3 %, Newton steps along the fitted surface's gradient "
-             "correct the level on the real model (the surface is fitted to a blend of packings through "
-             "its centre points, so its slope is trusted and its level is not), and once two runs lie on "
-             "either side of the target the next is where the line between them meets it.", "",
-             md_table(pd.read_csv(folder / "confirmation.csv")), ""]
-    if len(runs) > 1:
-        lines += [f"The optimum above is run {confirmation['chosen']}.", ""]
-    return lines
-
-
-def _across_packings(across: dict | None, target: float) -> list[str]:
-    """The optimum on other packings: what a user can expect on a stem the campaign did not see."""
-    if not across or across["n"] < 2:
-        return []
+def _targets_section(summary: dict) -> list[str]:
+    cfg = summary["config"]
+    rows = "\n".join(f"| {t['feature']} | {t['measured']:.4g} | {t['u']:.3g} |" for t in summary["targets"])
+    n = cfg["packings"]
     return [
-        f"The same optimum on {across['n']} packing seeds (`validation_seeds.csv`, the first is the campaign's "
-        f"own): {across['mean_N']:.4g} ± {across['sd_N']:.2g} N (mean ± standard deviation), "
-        f"{across['mean_error_pct']:.1f} % from {target:g} N. The campaign fits one packing, as the paper "
-        "did; this spread is the part of any single run's error that no calibration on one packing removes.",
+        "## Targets, objective and ensembles",
+        "",
+        f"Targets (`{Path(cfg['targets']).name}`), each with its standard uncertainty u:",
+        "",
+        "| feature | measured | u |",
+        "|---|---|---|",
+        rows,
+        "",
+        "Objective: J = Σ ((mean − measured) / s)², s² = u² + se², se the standard error of the ensemble mean. "
+        "A least-squares on standardised residuals, not a desirability: a desirability folds every miss into one "
+        "number in (0, 1) and a compromise (one target met, one missed badly) hides behind a middling score; "
+        "each z = (mean − measured) / s reads as that target's miss in its own uncertainty, and J about the "
+        "number of targets means the model meets the test within them.",
+        "",
+        f"Every design point is run on {n} packing(s), seeds {', '.join(map(str, summary['seeds']))}, the same "
+        "at every point (common random numbers): an effect is a difference within each packing, so the packing's "
+        "own offset (a stronger or weaker random network) cancels from it. Responses are ensemble means, shown "
+        "as mean ± sd (n); the packings' spread is the pure error of every fit, (N − 1) × points degrees of "
+        "freedom (conservative for effects: it still holds the packing offset the effects no longer carry). "
+        f"The optimum is validated on {len(summary['validation_seeds'])} seeds the campaign never ran "
+        f"({', '.join(map(str, summary['validation_seeds']))}).",
         "",
     ]
 
 
-def _peak_shape(val: dict) -> list[str]:
-    """What the single calibrated number leaves out: where the curve's peaks are."""
-    opt = val["features"].get("optimised") or {}
-    meas = val["measured"]
-    if not opt or not math.isfinite(opt.get("first_peak_force_N", float("nan"))):
-        return []
-    one = opt["first_peak_time_s"] == opt["max_force_time_s"]
-    shape = ("its largest force is its first peak" if one else
-             f"its first peak is {opt['first_peak_force_N']:.3g} N at {opt['first_peak_time_s']:.3g} s")
+def _main_effects(folder: Path) -> list[str]:
+    """Which factor moves which Fig. 9 number, effect ± its standard error (from the packings)."""
+    eff = pd.read_csv(folder / "main_effects.csv")
+    responses = [r for r in FEATURES if r in set(eff["response"])]
+    lines = ["| factor | " + " | ".join(responses) + " |", "|" + "---|" * (len(responses) + 1)]
+    for name, group in eff.groupby("factor", sort=False):
+        g = group.set_index("response")
+        cells = []
+        for r in responses:
+            e, se, sig = g.loc[r, "effect"], g.loc[r, "se"], bool(g.loc[r, "significant"])
+            cells.append(f"{'**' if sig else ''}{e:+.3g} ± {se:.2g}{'**' if sig else ''}")
+        lines.append(f"| {name} {g['label'].iloc[0]} | " + " | ".join(cells) + " |")
+    return ["Main effects per Fig. 9 number (high minus low level, ± its standard error from the packings; "
+            "bold: significant). Read a column to see which factors can move that number, and by how much over "
+            "the screened range:", "", *lines, ""]
+
+
+def _validation_section(folder: Path, val: dict) -> list[str]:
+    feats = val["features"]
+    lines = ["| Fig. 9 number | measured | ours: mean ± sd (n) | error of the mean | se of the mean |",
+             "|---|---|---|---|---|"]
+    for k in FEATURES:
+        f = feats[k]
+        se = f["sd"] / math.sqrt(f["n"]) if f["n"] > 1 and math.isfinite(f["sd"]) else float("nan")
+        se_pct = 100 * se / abs(f["measured"]) if math.isfinite(se) else float("nan")
+        lines.append(f"| {k} | {f['measured']:g} | {_pm(f['mean'], f['sd'], f['n'])} | {f['error_pct']:.1f} % | "
+                     f"{_fmt(se_pct)} % |")
+    length = val.get("segment_length_m")
     return [
-        "### What the calibrated number leaves out",
+        "## 5. Held-out validation against the measured test (Fig. 9)",
         "",
-        f"The campaign fits one number, the largest force. The optimised model meets it, but {shape} "
-        f"({opt['max_force_N']:.3g} N at {opt['max_force_time_s']:.3g} s), while the measured curve rises to "
-        f"{meas['first_force_N']:g} N at {meas['first_time_s']:g} s and to its maximum {meas['second_force_N']:g} N "
-        f"at {meas['second_time_s']:g} s. The paper's models show the same kind of miss in their first peak "
-        "(17.6 N against 20.8 N). This residual is what `tomatodem diagnose` is for: "
+        f"The optimum on {len(val['seeds'])} packings the campaign never ran (seeds "
+        f"{', '.join(map(str, val['seeds']))})" + (f", on a {length * 1e3:g} mm segment" if length else "")
+        + f"; objective J = {_fmt(val['objective'])}. Per-packing values: `validation_packings.csv`.",
+        "",
+        *lines,
+        "",
+        "Beside the paper's models (Fig. 9) and ours (the optimum over the held-out packings; the other models "
+        "on the first held-out packing only, for context):",
+        "",
+        md_table(pd.read_csv(folder / "validation.csv"),
+                 ["model", "source", "n"] + [c for k in FEATURES for c in (k, f"{k}_error_pct")]),
+        "",
+        "![validation curves](validation_curves.png)",
+        "",
+        "The band is the ensemble mean ± sd of the held-out curves (`validation_band.csv`). A miss the main-effects "
+        "table shows no screened factor can close is a missing effect: "
         "`tomatodem diagnose --case optimised.toml --measured reference/measured/fig9_physical_peaks.csv`.",
         "",
     ]
@@ -100,46 +155,51 @@ def write_report(folder: Path, summary: dict) -> Path:
     cfg = summary["config"]
     screen, ascent, surface, val = summary["screen"], summary["ascent"], summary["surface"], summary["validation"]
     recentre = summary.get("recentre", {"scale": 1.0})
-    paper_peaks = reference.table("peaks")
+    carried = screen["carried"]
     out = [
         f"# Calibration of `{cfg['case']}` on {cfg['solver']} ({cfg['fidelity']} fidelity)",
         "",
-        f"Target: the measured shear force {cfg['target_N']:g} N (paper, Results). {summary['runs']} run results "
-        f"used (store: `{summary['store']}`). Every table below is a CSV in this folder.",
+        f"{summary['runs']} run results used (store: `{summary['store']}`). Every table below is a CSV in this "
+        "folder.",
         "",
+        *_targets_section(summary),
         *_recentre_section(folder, recentre),
         "## 1. Two-level screen",
         "",
-        f"{screen['design']['runs']} runs, {len(screen['design']['factors'])} factors at ±{cfg['half_range']:.0%}, "
-        f"resolution {screen['design']['resolution']} (main effects aliased with two-factor interactions: "
-        "see `campaign.json` for every alias set). Response F_N: the largest force of each curve.",
+        f"{screen['design']['runs']} points × {cfg['packings']} packings, {len(screen['design']['factors'])} "
+        f"factors (x1..x21 at ±{cfg['half_range']:.0%}, x22.. over their own ranges), resolution "
+        f"{screen['design']['resolution']} (main effects aliased with two-factor interactions: see "
+        "`campaign.json` for every alias set). Each Fig. 9 number has its ANOVA against the packings' pure error "
+        f"(`screen_anova_<number>.csv`, {screen['pure_error_df']} df).",
         "",
-        md_table(pd.read_csv(folder / "screen_anova.csv"),
-                 [c for c in ("term", "effect", "sum_sq", "F", "p", "significant") if c in pd.read_csv(folder / "screen_anova.csv")]),
+        *_main_effects(folder),
+        f"{screen['note']}. The paper found X3, X8 and X21 on the largest force alone (Table 3).",
         "",
-        f"{screen['note']}. The paper found X3, X8 and X21 (Table 3).",
-        "",
-        "![half-normal plot](screen_half_normal.png)",
+        *[f"![half-normal plot](screen_half_normal_{f}.png)" for f in screen["analysis"]
+          if (folder / f"screen_half_normal_{f}.png").exists()],
         "",
         "Aliases of the factors carried on: " + "; ".join(
-            f"{n} = {' = '.join(screen['aliases'].get(n, [])[:4]) or '(none of order 2)'}" for n in screen["carried"]),
+            f"{n} = {' = '.join(screen['aliases'].get(n, [])[:4]) or '(none of order 2)'}" for n in carried),
         "",
-        "## 2. Steepest ascent",
+        "## 2. Steepest descent of the objective",
         "",
-        md_table(pd.read_csv(folder / "ascent.csv")),
+        "The path follows minus the objective's gradient, from each response's screen plane: the direction that "
+        "lowers every standardised miss at once, weighted by how far each is off.",
+        "",
+        ensemble_table(pd.read_csv(folder / "ascent.csv"), carried),
         "",
         f"{ascent['note']}. The paper's Table 4 went from 27.4 N to 38.5 N and used trials 1 and 3.",
         "",
-        "## 3. Response surface",
+        "## 3. Response surfaces (one per target)",
         "",
-        f"`{surface['equation']}` (coded factors). R² = {_fmt(surface['statistics']['r2'])}, "
-        f"adjusted {_fmt(surface['statistics']['adj_r2'])}, predicted {_fmt(surface['statistics']['pred_r2'])}; "
-        f"{surface['lack_of_fit']}.",
+        *[f"- `{eq}` (coded); R² = {_fmt(surface['statistics'][f]['r2'])}, pure error "
+          f"{_fmt(surface['statistics'][f]['pure_error_ss'])} on {surface['statistics'][f]['pure_error_df']} df; "
+          f"{surface['lack_of_fit'][f]}" for f, eq in surface["equations"].items()],
         "",
         md_table(pd.read_csv(folder / "surface_anova.csv")),
         "",
-        "The paper's Eq. 11: F = 29.8 + 1.9 X3 + 0.0625 X8 + 0.2875 X21 − 0.125 X3X8 + 0.025 X3X21 + 0.4 X8X21 "
-        "+ 0.4 X3² − 0.125 X8² − 0.175 X21², R² = 0.986, pure error 0 (one seed).",
+        "The paper's Eq. 11 (largest force only): F = 29.8 + 1.9 X3 + 0.0625 X8 + 0.2875 X21 − 0.125 X3X8 "
+        "+ 0.025 X3X21 + 0.4 X8X21 + 0.4 X3² − 0.125 X8² − 0.175 X21², R² = 0.986, pure error 0 (one seed).",
         "",
     ]
     out += [f"![surface]({p.name})" for p in sorted(folder.glob("surface_*.png"))]
@@ -148,34 +208,25 @@ def write_report(folder: Path, summary: dict) -> Path:
         "",
         "## 4. Optimum",
         "",
-        "| factor | ours | ours / the case as given (Table 1) | paper |",
+        "| factor | ours | ours / the case as given | paper |",
         "|---|---|---|---|",
     ]
     as_given = surface.get("as_given", {})
-    confirmation = summary.get("confirmation", {"optimum": surface["optimum"], "runs": []})
+    confirmation = summary["confirmation"]
     for n, v in confirmation["optimum"].items():
         ratio = v / as_given[n] if as_given.get(n) else float("nan")
         out.append(f"| {n} | {v:.4g} | {_fmt(ratio)} | {_fmt(paper_opt.get(n, float('nan')))} |")
     out += [
         "",
-        f"Predicted by the fitted surface: {surface['predicted_N']:.4g} N. {surface['solution']['message']}.",
+        f"{surface['solution']['message']}; predicted: "
+        + ", ".join(f"{f} {v:.4g}" for f, v in surface["predicted"].items()) + ".",
         "",
-        *_confirmation_section(folder, confirmation),
-        "## 5. Validation against the measured peaks (Fig. 9)",
+        "On the campaign's own packings (`confirmation.csv`; with one target, further points correct the level "
+        "on the real model until the ensemble mean is within 3 %):",
         "",
-        f"Optimised model: {val['optimised_force_N']:.4g} N against {cfg['target_N']:g} N, "
-        f"an error of {val['optimised_error_pct']:.2f} %.",
+        ensemble_table(pd.read_csv(folder / "confirmation.csv"), surface["factors"]),
         "",
-        *_across_packings(val.get("across_packings"), cfg["target_N"]),
-        md_table(pd.read_csv(folder / "validation.csv")),
-        "",
-        "The paper's own values (Fig. 9):",
-        "",
-        md_table(paper_peaks, ["model", "peak", "force_N", "time_s"]),
-        "",
-        "![validation curves](validation_curves.png)",
-        "",
-        *_peak_shape(val),
+        *_validation_section(folder, val),
     ]
     path = folder / "report.md"
     path.write_text("\n".join(out) + "\n")

@@ -9,25 +9,40 @@ version). So the campaign first finds one common multiplier of every bond stiffn
 k_s, Table 1's ratios kept) that brings the centre's force within ``recentre_tolerance`` of the
 target, and screens around that. ``recentre=False`` runs the paper's workflow as published.
 
-Every step's design and results land in the campaign folder as CSV. Runs go through the run
-store, so a campaign that is killed and started again, or run a second time, recomputes the
-same designs (they are deterministic), finds their runs in the store and only runs what is
-missing.
+Ensembles (issue 19). Every design point is run on ``packings`` packings, seeds s0 .. s0 + N - 1
+(s0 the case's meta.seed), the same seeds at every point: common random numbers, so an effect
+is a difference within each packing and the packing's own offset cancels from it. A point's
+response is the ensemble mean, reported as mean +- sd (n); the packings' spread is the pure
+error, (N - 1) x points degrees of freedom, of the screen's ANOVA, the surface's ANOVA and its
+lack of fit (``ensemble``). The optimum is validated on ``validation_packings`` seeds the
+campaign never ran, optionally on a longer segment (``validation_segment_length_m``).
+
+Targets (``targets``): the paper's single number (``max-force``) or the whole measured test (a
+peaks or curve CSV: first and second peak, force and time). The objective is the least-squares
+sum of standardised residuals (``ensemble`` says why, not a desirability). Every Fig. 9 number is
+measured at every run; the screen tests each one's effects, the path follows the objective's
+gradient, the surface is fitted per target and the optimum minimises the objective over it.
+
+Every step's design and results land in the campaign folder as CSV (``<step>.csv`` the ensemble
+means, ``<step>_packings.csv`` every packing). Runs go through the run store, so a campaign that is
+killed and started again, or run a second time, recomputes the same designs (they are
+deterministic), finds their runs in the store and only runs what is missing.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import sys
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .. import reference, stiffness
+from .. import REFERENCE_DIR, reference, stiffness
 from ..case import load_case
-from ..case.factors import FACTORS, factor
+from ..case.factors import ALL_FACTORS, EXTRA_FACTORS, FACTORS, factor, with_factor_values
 from ..doe.anova import analyse_screen
 from ..doe.ascent import ascent_path
 from ..doe.levels import bounded_to_natural, natural_column_name
@@ -35,10 +50,14 @@ from ..doe.plots import half_normal_plot
 from ..errors import CaseError
 from ..jsonsafe import plain
 from ..rsm.fit import fit_second_order
-from ..rsm.solve import solve_target
+from ..rsm.solve import least_squares_optimum
+from ..simulate import ensemble as on_packings
 from ..simulate import simulate
-from . import steps
-from .steps import RESPONSE, code_name
+from . import ensemble, steps
+from .steps import code_name
+from .targets import FEATURES, load_targets
+
+FIG9_PEAKS = REFERENCE_DIR / "measured" / "fig9_physical_peaks.csv"
 
 PROBE_FRACTION = 20
 # Re-centring: factors on Table 1's stiffnesses it may try, and the fraction of the target below
@@ -54,17 +73,20 @@ class CampaignConfig:
     solver: str = "liggghts"
     fidelity: str = "quick"
     target_N: float = field(default_factory=lambda: float(reference.value("test.measured_shear_force")))
-    factors: list[str] = field(default_factory=lambda: list(FACTORS))
+    targets: str = str(FIG9_PEAKS)   # "max-force" (the paper's number) or a peaks / curve CSV (campaign.targets)
+    factors: list[str] = field(default_factory=lambda: list(FACTORS) + list(EXTRA_FACTORS))
+    packings: int = 3             # packings (seeds) per design point, the same at every point
+    validation_packings: int = 5  # held-out seeds after every seed the campaign ran
+    validation_segment_length_m: float | None = None   # validation segment (quick fidelity); None: the campaign's
     screen_runs: int = 32
     half_range: float = 0.2
     threshold: float = 0.01
     max_factors: int = 3          # at most this many significant factors go on (the paper: three)
     ascent_points: int = 6
-    centre_points: int = 3        # response-surface centre points, each packed with its own seed
+    centre_points: int = 3        # surface centre points; with one packing each is packed with its own seed, with more one (the packings replicate)
     recentre: bool = True         # step 0: a common stiffness multiplier that puts the centre near the target
     recentre_tolerance: float = 0.1
     recentre_runs: int = 8        # at most this many runs in the re-centring search
-    validation_seeds: int = 3     # packings the optimum is validated on; the first is the campaign's own
     confirmation_steps: int = 3   # correction runs on the real model when the optimum's run misses the target
     confirmation_tolerance: float = 0.03
     overrides: dict = field(default_factory=dict)   # dotted case fields set on every case (tests, studies)
@@ -74,21 +96,48 @@ class CampaignConfig:
     allow_failed: bool = False
 
 
+def _check_config(cfg: CampaignConfig) -> None:
+    """Refuse a config a campaign cannot honour, naming the field and its range."""
+    for name, lo in (("packings", 1), ("validation_packings", 1), ("screen_runs", 4), ("ascent_points", 2),
+                     ("centre_points", 1), ("max_factors", 1)):
+        value = getattr(cfg, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+            raise CaseError(name, f"expected an integer >= {lo}, got {value!r}")
+    length = cfg.validation_segment_length_m
+    if length is not None and not (isinstance(length, (int, float)) and 0 < length <= 1.0):
+        raise CaseError("validation_segment_length_m", f"expected a length in (0, 1] m, got {length!r}")
+
+
 class Campaign:
     def __init__(self, config: CampaignConfig, store: Path, folder: Path, progress: bool = True):
+        _check_config(config)
         self.config = config
         self.store = Path(store)
         self.folder = Path(folder)
         self.progress = progress
-        unknown = [c for c in config.factors if c.lower() not in FACTORS]
+        unknown = [c for c in config.factors if c.lower() not in ALL_FACTORS]
         if unknown:
-            raise CaseError("factors", f"expected codes x1..x21, got {', '.join(unknown)}")
+            raise CaseError("factors", f"expected codes x1..x{len(ALL_FACTORS)}, got {', '.join(unknown)}")
         self.codes = [c.lower() for c in config.factors]
         overrides = {"fidelity.preset": config.fidelity, **config.overrides}
-        # As given (Table 1); ``centre`` and ``traditional`` are re-centred by ``recentre``.
+        # As given (Table 1); ``centre`` and ``traditional`` are re-centred by ``recentre``. The
+        # extra factors (x22..) start in the middle of their ranges: that is the screen's centre.
         self.published = load_case(config.case).with_values(overrides)
+        self.start = with_factor_values(self.published, steps.extra_mids(self.codes))
         self.traditional_published = load_case(config.traditional_case).with_values(overrides)
-        self.centre, self.traditional = self.published, self.traditional_published
+        self.centre, self.traditional = self.start, self.traditional_published
+        self.targets = load_targets(config.targets, self.published.test.speed_m_s)
+        if config.targets == "max-force":
+            self.targets = [replace(self.targets[0], measured=float(config.target_N))]
+        by_feature = {t.feature: t for t in self.targets}
+        # Re-centring matches the largest force: the targets' own, else the paper's.
+        self.recentre_N = by_feature["max_force_N"].measured if "max_force_N" in by_feature else config.target_N
+        base = self.published.meta.seed
+        # Common random numbers: these seeds at every design point. The held-out seeds follow
+        # every seed a campaign runs (a one-packing campaign packs its centre points with base + k).
+        self.seeds = [base + k for k in range(config.packings)]
+        first_held_out = base + (config.packings if config.packings > 1 else config.centre_points)
+        self.validation_seeds = [first_held_out + k for k in range(config.validation_packings)]
         self.runs_done = 0   # run results used
         self.runs_ran = 0    # of those, solver processes started by this campaign
 
@@ -113,33 +162,91 @@ class Campaign:
         self.runs_ran += sum(o.run is not None and not o.from_store for o in outcomes)
         return outcomes
 
-    def evaluate(self, cases, labels) -> list[dict | None]:
-        """Features of each case's test (None for a failed run the user allowed to drop)."""
-        return [o.features for o in self.outcomes(cases, labels)]
+    def evaluate(self, cases, labels, seeds=None, curves: bool = False):
+        """Features of each case's test on every packing seed of ``seeds`` (meta.seed; None: the
+        case's own): per case a list with one features dict per seed (None for a failed run the
+        user allowed to drop). With ``curves``, also per case the force-history tables."""
+        runs = []
+        for case, label in zip(cases, labels):
+            if seeds is None:
+                runs.append((case, label))
+            else:
+                runs += [(packed, {**label, "seed": int(s)}) for packed, s in zip(on_packings(case, seeds), seeds)]
+        outcomes = self.outcomes([c for c, _ in runs], [lab for _, lab in runs])
+        n = 1 if seeds is None else len(seeds)
+        feats = [o.features for o in outcomes]
+        grouped = [feats[i * n:(i + 1) * n] for i in range(len(cases))]
+        if not curves:
+            return grouped
+        tables = [o.history.table if o.ok else None for o in outcomes]
+        return grouped, [tables[i * n:(i + 1) * n] for i in range(len(cases))]
 
-    def _responses(self, df: pd.DataFrame, feats: list[dict | None]) -> pd.DataFrame:
-        df = df.copy()
-        df[RESPONSE] = [f["max_force_N"] if f else np.nan for f in feats]
-        df["first_peak_force_N"] = [f["first_peak_force_N"] if f else np.nan for f in feats]
-        dropped = int(df[RESPONSE].isna().sum())
+    def _run_points(self, df: pd.DataFrame, cases, labels, name: str, own_seeds: bool = False):
+        """Run each design row on the campaign's packings (``own_seeds``: on its case's own seed
+        only): (means, packings). ``means`` has per Fig. 9 number its ensemble mean, ``<name>_sd``
+        and ``<name>_n``, and the objective; ``packings`` one row per design row and packing.
+        Written as ``<name>.csv`` and ``<name>_packings.csv``."""
+        feats = self.evaluate(cases, labels, None if own_seeds else self.seeds)
+        long_rows, means = [], df.copy().reset_index(drop=True)
+        dropped = 0
+        for i, per_seed in enumerate(feats):
+            for s, f in zip([cases[i].meta.seed] if own_seeds else self.seeds, per_seed):
+                dropped += f is None
+                long_rows.append({**df.iloc[i].to_dict(), "packing_seed": s,
+                                  **{k: (f[k] if f else np.nan) for k in FEATURES}})
+        long = pd.DataFrame(long_rows)
+        for k in FEATURES:
+            stats_ = [ensemble.summary([f[k] if f else np.nan for f in per_seed]) for per_seed in feats]
+            means[k] = [s["mean"] for s in stats_]
+            means[f"{k}_sd"] = [s["sd"] for s in stats_]
+            means[f"{k}_n"] = [s["n"] for s in stats_]
+        means["objective"] = [self.point_objective(row) for _, row in means.iterrows()]
         if dropped:
             self.say(f"  {dropped} failed run(s) dropped from the fit (--allow-failed)")
-        return df
+        self.write_csv(means, f"{name}.csv")
+        self.write_csv(long, f"{name}_packings.csv")
+        return means, long
+
+    def point_objective(self, row) -> float:
+        """J of one design point: its ensemble means against the targets, each residual in the
+        target's uncertainty and the mean's standard error combined."""
+        t = self.targets
+        return ensemble.objective([row[x.feature] for x in t], [x.measured for x in t], [x.u for x in t],
+                                  [ensemble.standard_error(row[f"{x.feature}_sd"], int(row[f"{x.feature}_n"]))
+                                   for x in t])
+
+    def sigmas(self, pure_ms: dict[str, float]) -> np.ndarray:
+        """Per target the s of a fitted mean: its uncertainty and sqrt(MS(pure error) / N)."""
+        n = self.config.packings
+        return np.array([ensemble.combined_uncertainty(
+            t.u, math.sqrt(pure_ms[t.feature] / n) if np.isfinite(pure_ms.get(t.feature, np.nan)) else 0.0)
+            for t in self.targets])
 
     # -- the time it will take -------------------------------------------------------
 
-    def planned_runs(self) -> int:
+    def planned_points(self) -> int:
+        """Design points of the campaign (each run on ``packings`` seeds)."""
         cfg = self.config
         k = min(cfg.max_factors, len(self.codes))
-        surface = 2 * k * (k - 1) + cfg.centre_points if k >= 3 else 3**k + max(cfg.centre_points - 1, 0)
+        centres = cfg.centre_points if cfg.packings == 1 else 1
+        surface = 2 * k * (k - 1) + centres if k >= 3 else 3**k + max(centres - 1, 0)
         recentre = cfg.recentre_runs if cfg.recentre else 0   # at most
-        models = 4 if cfg.recentre else 3                     # + the case as given (Table 1)
-        return (recentre + cfg.screen_runs + cfg.ascent_points + surface + cfg.confirmation_steps + models
-                + cfg.validation_seeds - 1)
+        confirmation = 1 + (cfg.confirmation_steps if len(self.targets) == 1 else 0)
+        return recentre + cfg.screen_runs + cfg.ascent_points + surface + confirmation
+
+    def validation_length_ratio(self) -> float:
+        """Cost of a validation run over a campaign run: the particles, so the segment length."""
+        length = self.config.validation_segment_length_m
+        return 1.0 if length is None else length / self.centre.fidelity.segment_length_m
+
+    def planned_validation_runs(self) -> int:
+        """The optimum on every held-out seed, and the other models on the first."""
+        return self.config.validation_packings + (3 if self.config.recentre else 2)
 
     def estimate_seconds(self) -> dict:
         """Wall time of the whole campaign from a probe: the centre case over 1/PROBE_FRACTION
-        of the stroke (solver cost is linear in steps), times the runs, over the parallel slots."""
+        of the stroke (solver cost is linear in steps), times the runs (design points x packings,
+        then the validation runs at their length), over the parallel slots."""
         import os
 
         from ..runner.store import RunStore
@@ -151,15 +258,23 @@ class Campaign:
             row = store.get(outcome.run_id)
         per_run = float(row["wall_s"]) * PROBE_FRACTION
         slots = min(self.config.jobs or os.cpu_count() or 1, os.cpu_count() or 1)
-        runs = self.planned_runs()
-        return {"runs": runs, "per_run_s": per_run, "slots": slots, "total_s": per_run * runs / slots}
+        runs = self.planned_points() * self.config.packings
+        validation = self.planned_validation_runs()
+        ratio = self.validation_length_ratio()
+        campaign_s, validation_s = per_run * runs / slots, per_run * ratio * validation / slots
+        return {"runs": runs, "packings": self.config.packings, "per_run_s": per_run, "slots": slots,
+                "validation_runs": validation, "validation_per_run_s": per_run * ratio,
+                "campaign_s": campaign_s, "validation_s": validation_s, "total_s": campaign_s + validation_s}
 
     def announce_estimate(self) -> dict:
         est = self.estimate_seconds()
-        self.say(f"estimate: {est['runs']} runs of about {est['per_run_s']:.0f} s each on {est['slots']} "
-                 f"slot(s): about {est['total_s'] / 60:.0f} min (runs already in the store cost nothing)"
+        self.say(f"estimate: {est['runs']} runs ({est['runs'] // est['packings']} design points x {est['packings']} "
+                 f"packings, at most) of about {est['per_run_s']:.0f} s each on {est['slots']} slot(s): about "
+                 f"{est['campaign_s'] / 60:.0f} min; validation {est['validation_runs']} runs of about "
+                 f"{est['validation_per_run_s']:.0f} s: about {est['validation_s'] / 60:.0f} min more "
+                 "(runs already in the store cost nothing)"
                  + ("; re-estimated after re-centring, whose stiffer bonds may need a smaller time step"
-                    if self.config.recentre and self.centre is self.published else ""))
+                    if self.config.recentre and self.centre is self.start else ""))
         return est
 
     # -- the workflow -------------------------------------------------------------------
@@ -167,12 +282,14 @@ class Campaign:
     def run(self) -> dict:
         self.folder.mkdir(parents=True, exist_ok=True)
         cfg = self.config
-        summary = {"config": asdict(cfg), "store": str(self.store), "folder": str(self.folder)}
+        summary = {"config": asdict(cfg), "store": str(self.store), "folder": str(self.folder),
+                   "targets": [asdict(t) for t in self.targets], "seeds": self.seeds,
+                   "validation_seeds": self.validation_seeds}
         summary["recentre"] = self.recentre()
         if cfg.recentre:
             summary["estimate"] = self.announce_estimate()
         summary["screen"] = self.screen()
-        summary["ascent"] = self.ascent(summary["screen"]["carried"])
+        summary["ascent"] = self.ascent(summary["screen"])
         summary["surface"] = self.surface(summary["ascent"])
         summary["confirmation"] = self.confirm(summary["surface"])
         summary["validation"] = self.validate(summary["confirmation"])
@@ -186,141 +303,227 @@ class Campaign:
 
     def recentre(self) -> dict:
         cfg = self.config
+        target = self.recentre_N
         if not cfg.recentre:
             return {"scale": 1.0, "note": "off: the screen is centred on the case as given"}
-        self.say(f"[0/5] re-centre: one multiplier of every bond stiffness that gives {cfg.target_N:g} N "
-                 f"(within {cfg.recentre_tolerance:.0%}, at most {cfg.recentre_runs} runs)")
-        scales, responses = [], []
+        self.say(f"[0/5] re-centre: one multiplier of every bond stiffness that gives {target:g} N "
+                 f"(ensemble mean of {cfg.packings}; within {cfg.recentre_tolerance:.0%}, at most {cfg.recentre_runs} steps)")
+        scales, responses, sds = [], [], []
         scale = 1.0
         while True:
-            case = self.published.with_values(stiffness.scaled_values(self.published, scale))
-            (feats,) = self.evaluate([case], [{"step": "recentre", "scale": scale}])
-            if feats is None or not np.isfinite(feats["max_force_N"]) or feats["max_force_N"] <= 0:
-                raise CaseError("recentre", f"the run at stiffness x{scale:g} gave no force: cannot re-centre")
+            case = self.start.with_values(stiffness.scaled_values(self.start, scale))
+            (feats,) = self.evaluate([case], [{"step": "recentre", "scale": scale}], self.seeds)
+            s = ensemble.summary([f["max_force_N"] if f else np.nan for f in feats])
+            if not s["n"] or not s["mean"] > 0:
+                raise CaseError("recentre", f"the runs at stiffness x{scale:g} gave no force: cannot re-centre")
             scales.append(scale)
-            responses.append(feats["max_force_N"])
-            self.say(f"  x{scale:g}: {responses[-1]:.4g} N")
-            close = abs(responses[-1] / cfg.target_N - 1) <= cfg.recentre_tolerance
+            responses.append(s["mean"])
+            sds.append(s["sd"])
+            self.say(f"  x{scale:g}: {s['mean']:.4g} +- {s['sd']:.2g} N ({s['n']})")
+            close = abs(responses[-1] / target - 1) <= cfg.recentre_tolerance
             if close or len(scales) >= cfg.recentre_runs:
                 break
-            proposal, why = stiffness.next_scale(list(zip(scales, responses)), cfg.target_N, cfg.recentre_tolerance,
+            proposal, why = stiffness.next_scale(list(zip(scales, responses)), target, cfg.recentre_tolerance,
                                                  RECENTRE_BOUNDS, trusted_fraction=RECENTRE_TRUSTED)
             # Three significant figures: the case files a user reads get round numbers.
             scale = float(f"{proposal:.3g}") if proposal is not None else None
             if scale is None or scale in scales:
                 self.say(f"  search stopped: {why or 'the next factor rounds to one already run'}")
                 break
-        best = int(np.argmin(np.abs(np.log(np.asarray(responses) / cfg.target_N))))
+        best = int(np.argmin(np.abs(np.log(np.asarray(responses) / target))))
         scale = scales[best]
-        self.centre = self.published.with_values(stiffness.scaled_values(self.published, scale))
+        self.centre = self.start.with_values(stiffness.scaled_values(self.start, scale))
         self.traditional = self.traditional_published.with_values(
             stiffness.scaled_values(self.traditional_published, scale))
-        df = pd.DataFrame({"run": np.arange(1, len(scales) + 1), "stiffness_scale": scales, RESPONSE: responses})
+        df = pd.DataFrame({"run": np.arange(1, len(scales) + 1), "stiffness_scale": scales, "max_force_N": responses,
+                           "max_force_N_sd": sds, "packings": cfg.packings})
         self.write_csv(df, "recentre.csv")
         (self.folder / "centre.toml").write_text(self.centre.to_toml())
-        reached = abs(responses[best] / cfg.target_N - 1) <= cfg.recentre_tolerance
-        note = (f"every bond stiffness x{scale:g}: {responses[best]:.4g} N at the centre"
-                + ("" if reached else f" (not within {cfg.recentre_tolerance:.0%} after {len(scales)} runs)"))
+        reached = abs(responses[best] / target - 1) <= cfg.recentre_tolerance
+        note = (f"every bond stiffness x{scale:g}: {responses[best]:.4g} N at the centre (mean of {cfg.packings})"
+                + ("" if reached else f" (not within {cfg.recentre_tolerance:.0%} after {len(scales)} steps)"))
         self.say(f"  {note}")
         return {"scale": scale, "scales": scales, "responses": responses, "reached": reached, "note": note}
 
+    def _case_at(self, row, codes, extra: dict | None = None):
+        return with_factor_values(self.centre, {**steps.natural_values(row, codes), **(extra or {})})
+
     def screen(self) -> dict:
         cfg = self.config
-        self.say(f"[1/5] screen: {len(self.codes)} factors in {cfg.screen_runs} runs at +-{cfg.half_range:.0%}")
+        n = cfg.packings
+        self.say(f"[1/5] screen: {len(self.codes)} factors in {cfg.screen_runs} points x {n} packings "
+                 f"(x1..x21 at +-{cfg.half_range:.0%}, x22.. over their own ranges)")
         design, df = steps.screen_design(self.centre, self.codes, cfg.screen_runs, cfg.half_range)
-        cases = [self.centre.with_values(steps.natural_values(row, self.codes)) for _, row in df.iterrows()]
-        df = self._responses(df, self.evaluate(cases, [{"step": "screen", "run": int(r)} for r in df["std_order"]]))
-        self.write_csv(df, "screen.csv")
-        fit_df = df.dropna(subset=[RESPONSE])
+        cases = [self._case_at(row, self.codes) for _, row in df.iterrows()]
+        means, long = self._run_points(df, cases, [{"step": "screen", "run": int(r)} for r in df["std_order"]],
+                                       "screen")
         names = [code_name(c) for c in self.codes]
-        analysis = analyse_screen(fit_df, RESPONSE, names, threshold=cfg.threshold)
-        self.write_csv(analysis.table, "screen_anova.csv")
-        half_normal_plot(names, analysis.table["effect"].to_numpy(), analysis.table["significant"].to_numpy(),
-                         self.folder / "screen_half_normal.png", title="Screen: half-normal plot of effects")
-        ranked = analysis.table.sort_values("p" if "p" in analysis.table else "effect")
-        significant = analysis.significant
+        analyses, effects, pure_ms = {}, [], {}
+        for feat in FEATURES:
+            fit_df = long.dropna(subset=[feat])
+            pe = ensemble.pure_error([g[feat] for _, g in fit_df.groupby("std_order")])
+            try:
+                analysis = analyse_screen(fit_df, feat, names, threshold=cfg.threshold, error=pe if pe[1] else None)
+            except CaseError as exc:
+                self.say(f"  {feat}: no screen analysis ({exc.message})")
+                continue
+            analyses[feat] = analysis
+            self.write_csv(analysis.table, f"screen_anova_{feat}.csv")
+            if pe[1]:
+                pure_ms[feat], se = pe[0] / pe[1], ensemble.effect_standard_error(pe[0] / pe[1], cfg.screen_runs, n)
+            elif analysis.lenth:
+                pure_ms[feat], se = float("nan"), analysis.lenth["pse"]
+            else:
+                ms = analysis.residual["mean_sq"]
+                pure_ms[feat], se = float("nan"), ensemble.effect_standard_error(ms, cfg.screen_runs, 1)
+            for _, r in analysis.table.iterrows():
+                effects.append({"factor": r["term"], "label": factor(r["term"].lower()).label, "response": feat,
+                                "effect": r["effect"], "se": se, "p": r["p"], "significant": bool(r["significant"])})
+        effects = pd.DataFrame(effects)
+        self.write_csv(effects, "main_effects.csv")
+        targeted = [t for t in self.targets if t.feature in analyses]
+        if not targeted:
+            raise CaseError("screen", "no target's response could be analysed (too many failed runs)")
+        self.targets_fitted = targeted
+        for t in targeted:
+            table = analyses[t.feature].table
+            half_normal_plot(names, table["effect"].to_numpy(), table["significant"].to_numpy(),
+                             self.folder / f"screen_half_normal_{t.feature}.png",
+                             title=f"Screen: half-normal plot of effects on {t.feature}")
+        m0 = np.array([float(means[t.feature].mean()) for t in targeted])
+        sigma = np.array([ensemble.combined_uncertainty(
+            t.u, math.sqrt(pure_ms[t.feature] / n) if np.isfinite(pure_ms[t.feature]) else 0.0) for t in targeted])
+        slopes = np.array([analyses[t.feature].table["coefficient"].to_numpy(float) for t in targeted])
+        grad = ensemble.objective_gradient(m0, [t.measured for t in targeted], sigma, slopes)
+        order = [names[j] for j in np.argsort(-np.abs(grad))]
+        significant = sorted({n_ for t in targeted for n_ in analyses[t.feature].significant}, key=order.index)
         if significant:
-            carried = [n for n in ranked["term"] if n in significant][: cfg.max_factors]
-            note = f"significant at p < {cfg.threshold:g}: {', '.join(significant)}"
+            carried = significant[: cfg.max_factors]
+            note = (f"significant at p < {cfg.threshold:g} on a target: {', '.join(significant)}; the "
+                    f"{len(carried)} with the steepest objective go on: {', '.join(carried)}")
         else:
-            carried = ranked["term"].tolist()[: cfg.max_factors]
-            note = (f"no factor significant at p < {cfg.threshold:g}; the {len(carried)} smallest p-values "
-                    f"go on: {', '.join(carried)}")
+            carried = order[: cfg.max_factors]
+            note = (f"no factor significant at p < {cfg.threshold:g} on any target; the {len(carried)} with the "
+                    f"steepest objective go on: {', '.join(carried)}")
         self.say(f"  {note}")
-        return {"design": design.describe(), "aliases": design.main_effect_aliases(), "analysis": analysis.to_dict(),
+        return {"design": design.describe(), "aliases": design.main_effect_aliases(),
+                "analysis": {f: a.to_dict() for f, a in analyses.items()},
+                "pure_error_ms": pure_ms, "pure_error_df": (n - 1) * cfg.screen_runs,
                 "significant": significant, "carried": carried, "note": note,
-                "centre_effects": dict(zip(analysis.table["term"], analysis.table["coefficient"]))}
+                "objective_gradient": dict(zip(names, grad.tolist())),
+                "centre_means": dict(zip([t.feature for t in targeted], m0.tolist())), "sigma": sigma.tolist(),
+                "slopes": {t.feature: dict(zip(names, s.tolist())) for t, s in zip(targeted, slopes)}}
 
-    def ascent(self, carried: list[str]) -> dict:
+    def ascent(self, screen: dict) -> dict:
         cfg = self.config
-        screen = pd.read_csv(self.folder / "screen_anova.csv")
-        coefficients = dict(zip(screen["term"], screen["coefficient"]))
-        coef = {n: float(coefficients[n]) for n in carried}
-        centres = {n: self.centre.get(factor(n.lower()).field) for n in carried}
-        # The direction that moves the response towards the target from the screen's mean.
-        screen_mean = float(pd.read_csv(self.folder / "screen.csv")[RESPONSE].mean())
-        descent = screen_mean > cfg.target_N
-        self.say(f"[2/5] steepest {'descent' if descent else 'ascent'} on {', '.join(carried)}: "
-                 f"{cfg.ascent_points} points (screen mean {screen_mean:.3g} N, target {cfg.target_N:g} N)")
-        key_step = steps.ascent_step(coef, screen_mean, cfg.target_N, cfg.ascent_points, cfg.half_range)
-        df = ascent_path(coef, centres, points=cfg.ascent_points, half_range=cfg.half_range, key_step=key_step,
-                         descent=descent)
-        codes = [n.lower() for n in carried]
-        cases = [self.centre.with_values(steps.natural_values(row, codes)) for _, row in df.iterrows()]
-        df = self._responses(df, self.evaluate(cases, [{"step": "ascent", "point": int(p)} for p in df["point"]]))
-        self.write_csv(df, "ascent.csv")
-        b = steps.bracket(df[RESPONSE].tolist(), cfg.target_N)
+        carried = screen["carried"]
+        targeted = self.targets_fitted
+        slopes = np.array([[screen["slopes"][t.feature][c] for c in carried] for t in targeted])
+        m0 = np.array([screen["centre_means"][t.feature] for t in targeted])
+        sigma = np.asarray(screen["sigma"], float)
+        measured = [t.measured for t in targeted]
+        down = -ensemble.objective_gradient(m0, measured, sigma, slopes)
+        if not np.any(down != 0):
+            raise CaseError("ascent", "the objective's gradient on the carried factors is zero: no direction to move in")
+        direction = down / np.abs(down).max()
+        s_star = ensemble.path_minimum(m0, measured, sigma, slopes @ direction)
+        codes = [c.lower() for c in carried]
+        paper = [factor(c).low is None for c in codes]
+        step = steps.path_step(s_star, direction, paper, cfg.ascent_points, cfg.half_range)
+        self.say(f"[2/5] steepest descent of the objective on {', '.join(carried)}: {cfg.ascent_points} points, "
+                 f"key step {step:.3g} coded units (screen objective {ensemble.objective(m0, measured, sigma, 0 * sigma):.3g})")
+        scales = [steps.factor_scale(self.centre, c, cfg.half_range) for c in codes]
+        rows = []
+        for i in range(cfg.ascent_points):
+            coded = i * step * direction
+            natural = {factor(c).field: mid + x * unit for c, (mid, unit), x in zip(codes, scales, coded)}
+            natural = steps.clamp_to_valid(natural, codes)
+            row = {"point": i + 1}
+            for c, (mid, unit) in zip(codes, scales):
+                row[code_name(c)] = (natural[factor(c).field] - mid) / unit
+            for c in codes:
+                row[natural_column_name(code_name(c))] = natural[factor(c).field]
+            rows.append(row)
+        df = pd.DataFrame(rows)
+        cases = [self._case_at(row, codes) for _, row in df.iterrows()]
+        df, _ = self._run_points(df, cases, [{"step": "ascent", "point": int(p)} for p in df["point"]], "ascent")
+        b = steps.bracket(df["objective"].tolist())
         lo_row, hi_row = df.iloc[b["low"]], df.iloc[b["high"]]
         bounds = {}
         for n in carried:
             col = natural_column_name(n)
             a, c = float(lo_row[col]), float(hi_row[col])
             bounds[n] = (min(a, c), max(a, c))
-        note = (f"closest to {cfg.target_N:g} N: point {b['closest'] + 1} ({df[RESPONSE].iloc[b['closest']]:.3g} N); "
+        note = (f"least objective: point {b['closest'] + 1} (J = {df['objective'].iloc[b['closest']]:.3g}); "
                 f"region from points {b['low'] + 1} and {b['high'] + 1}")
         if not b["reached"]:
-            note += "; the path never crossed the target, so the region is around its closest point, not a bracket"
+            note += "; the path's least objective is at its end, so the region is around it, not a bracket"
         self.say(f"  {note}")
-        return {"factors": carried, "mode": df.attrs.get("mode"), "key_step": key_step, "descent": descent, "bracket": b,
-                "bounds": bounds, "note": note}
+        return {"factors": carried, "direction": dict(zip(carried, direction.tolist())), "key_step": step,
+                "bracket": b, "bounds": bounds, "note": note}
 
     def surface(self, ascent: dict) -> dict:
         cfg = self.config
         factors = ascent["factors"]
         low = [ascent["bounds"][n][0] for n in factors]
         high = [ascent["bounds"][n][1] for n in factors]
-        df = steps.response_surface_design(factors, low, high, cfg.centre_points, seed=self.centre.meta.seed)
+        flat = [n for n, lo, hi in zip(factors, low, high) if not hi > lo]
+        if flat:
+            raise CaseError("surface", f"the path did not move {', '.join(flat)}: no region to fit a surface in")
+        ensemble_replicates = cfg.packings > 1
+        centres = 1 if ensemble_replicates else cfg.centre_points
+        df = steps.response_surface_design(factors, low, high, centres, seed=self.centre.meta.seed)
         kind = "Box-Behnken" if len(factors) >= 3 else f"3^{len(factors)} factorial"
-        self.say(f"[3/5] {kind} on {', '.join(factors)}: {len(df)} runs, {cfg.centre_points} centre points "
-                 "with their own packing seeds")
-        replicate = steps.centre_replicate_index(df, factors)
-        df["packing_seed"] = [self.centre.meta.seed + max(k, 0) for k in replicate]
         codes = [n.lower() for n in factors]
-        cases = [self.centre.with_values({**steps.natural_values(row, codes), "meta.seed": int(row["packing_seed"])})
-                 for _, row in df.iterrows()]
-        df = self._responses(df, self.evaluate(cases, [{"step": "surface", "run": int(r)} for r in df["std_order"]]))
-        self.write_csv(df, "surface.csv")
-        fit_df = df.dropna(subset=[RESPONSE])
-        model = fit_second_order(fit_df, RESPONSE, factors)
-        anova = model.anova()
-        self.write_csv(anova, "surface_anova.csv")
-        solution = solve_target(model, cfg.target_N)
+        if ensemble_replicates:
+            self.say(f"[3/5] {kind} on {', '.join(factors)}: {len(df)} points x {cfg.packings} packings "
+                     "(the packings are the replicates)")
+            cases = [self._case_at(row, codes) for _, row in df.iterrows()]
+            means, long = self._run_points(df, cases, [{"step": "surface", "run": int(r)} for r in df["std_order"]],
+                                           "surface")
+        else:
+            self.say(f"[3/5] {kind} on {', '.join(factors)}: {len(df)} runs, {centres} centre points with their own "
+                     "packing seeds")
+            replicate = steps.centre_replicate_index(df, factors)
+            df["packing_seed"] = [self.centre.meta.seed + max(k, 0) for k in replicate]
+            cases = [self._case_at(row, codes, {"meta.seed": int(row["packing_seed"])}) for _, row in df.iterrows()]
+            means, long = self._run_points(df, cases, [{"step": "surface", "run": int(r)} for r in df["std_order"]],
+                                           "surface", own_seeds=True)
+        models, anovas, pure = {}, [], {}
+        for t in self.targets_fitted:
+            fit_df = long.dropna(subset=[t.feature])
+            model = fit_second_order(fit_df, t.feature, factors)
+            models[t.feature] = model
+            anova = model.anova(error="pure_error")
+            anova.insert(0, "response", t.feature)
+            anovas.append(anova)
+            st = model.statistics()
+            pure[t.feature] = st["pure_error_ss"] / st["pure_error_df"] if st["pure_error_df"] else float("nan")
+        self.write_csv(pd.concat(anovas, ignore_index=True), "surface_anova.csv")
+        sigma = self.sigmas(pure)[[self.targets.index(t) for t in self.targets_fitted]]
+        solution = least_squares_optimum(list(models.values()), [t.measured for t in self.targets_fitted], sigma)
+        point = solution["point"]
         bounds = list(zip(low, high))
-        point = solution["nearest_centre"] if solution["reachable"] else np.asarray(solution["closest_point"])
         natural = bounded_to_natural(np.atleast_2d(point), bounds)[0]
         optimum = {n: float(v) for n, v in zip(factors, natural)}
-        self._surface_plots(model, factors, bounds)
-        self.surface_model = model
-        self.say(f"[4/5] optimum for {cfg.target_N:g} N: " + ", ".join(f"{n} = {v:.4g}" for n, v in optimum.items())
-                 + ("" if solution["reachable"] else " (target not reachable: closest point)"))
-        return {"factors": factors, "bounds": dict(zip(factors, bounds)), "equation": model.equation(),
-                "coefficients": model.coefficients, "statistics": model.statistics(),
-                "lack_of_fit": model.lack_of_fit_note(), "solution": {k: v for k, v in solution.items() if k != "samples"},
+        self.surface_models = models
+        self.surface_sigma = sigma
+        for t in self.targets_fitted:
+            self._surface_plots(models[t.feature], factors, bounds, t.feature)
+        self.say(f"[4/5] optimum (least objective over the region, J = {solution['objective']:.3g}): "
+                 + ", ".join(f"{n} = {v:.4g}" for n, v in optimum.items()))
+        return {"factors": factors, "bounds": dict(zip(factors, bounds)),
+                "equations": {f: m.equation() for f, m in models.items()},
+                "coefficients": {f: m.coefficients for f, m in models.items()},
+                "statistics": {f: m.statistics() for f, m in models.items()},
+                "lack_of_fit": {f: m.lack_of_fit_note() for f, m in models.items()},
+                "solution": {k: v for k, v in solution.items() if k != "point"},
                 "optimum_coded": [float(x) for x in point], "optimum": optimum,
-                "as_given": {n: float(self.published.get(factor(n.lower()).field)) for n in factors},
-                "predicted_N": float(model.predict(point)[0])}
+                "as_given": {n: float(with_factor_values(self.published, steps.extra_mids([n.lower()]))
+                                      .get(factor(n.lower()).field)) for n in factors},
+                "predicted": dict(zip(models, solution["predicted"]))}
 
-    def _surface_plots(self, model, factors, bounds) -> None:
+    def _surface_plots(self, model, factors, bounds, response: str) -> None:
         from ..doe.plots import surface_plot
 
         def predict(levels):
@@ -332,96 +535,145 @@ class Campaign:
                 continue
             fixed = {n: 0.0 for k, n in enumerate(factors) if k not in (i, j)}
             surface_plot(predict, (factors[i], factors[j]), fixed,
-                         self.folder / f"surface_{factors[i]}_{factors[j]}.png",
-                         title=f"{RESPONSE} over {factors[i]}, {factors[j]} (coded; others at 0)",
-                         label=f"{RESPONSE} (N)")
+                         self.folder / f"surface_{response}_{factors[i]}_{factors[j]}.png",
+                         title=f"{response} over {factors[i]}, {factors[j]} (coded; others at 0)", label=response)
 
     def confirm(self, surface: dict) -> dict:
-        """Confirmation runs of the optimum on the campaign's own packing. The surface is fitted
-        to runs on that packing plus centre points on others (pure error), so its level is a
-        blend of packings; when the run at its optimum misses the target by more than
-        ``confirmation_tolerance``, further runs correct the level on the real model (at most
-        ``confirmation_steps``), as RSM practice does with a failed confirmation run: Newton
-        steps along the surface's gradient until the runs bracket the target, then regula falsi
-        between the closest two (``steps.bracketing_step``)."""
+        """The surface's optimum on the campaign's packings (ensemble mean). With one target, when
+        the mean misses it by more than ``confirmation_tolerance``, further points correct the level
+        on the real model (at most ``confirmation_steps``), as RSM practice does with a failed
+        confirmation run: Newton steps along the surface's gradient until the points bracket the
+        target, then regula falsi between the closest two (``steps.bracketing_step``). With several
+        targets the optimum is a least-squares compromise, not a level to hit: one point."""
         cfg = self.config
         factors, bounds = surface["factors"], [tuple(surface["bounds"][n]) for n in surface["factors"]]
         codes = [n.lower() for n in factors]
         point = np.asarray(surface["optimum_coded"], float)
         lowest = steps.coded_floor([self.centre.get(factor(c).field) for c in codes], bounds)
-        rows = []
+        single = len(self.targets_fitted) == 1
+        target = self.targets_fitted[0]
+        rows, packings = [], []
         while True:
             natural = bounded_to_natural(np.atleast_2d(point), bounds)[0]
-            values = {n: float(v) for n, v in zip(factors, natural)}
-            case = self.centre.with_values({factor(c).field: values[n] for c, n in zip(codes, factors)})
-            (feats,) = self.evaluate([case], [{"step": "confirmation", "run": len(rows)}])
-            response = feats["max_force_N"] if feats else float("nan")
-            rows.append({"run": len(rows), **{n: float(x) for n, x in zip(factors, point)},
-                         **{natural_column_name(n): values[n] for n in factors}, RESPONSE: response})
-            error = steps.relative_error(response, cfg.target_N) if np.isfinite(response) else float("inf")
-            self.say(f"  confirmation run {len(rows) - 1}: {response:.4g} N ({100 * error:.2f} % from the target)")
-            if error <= cfg.confirmation_tolerance or len(rows) > cfg.confirmation_steps or not np.isfinite(response):
+            values = steps.clamp_to_valid({factor(c).field: float(v) for c, v in zip(codes, natural)}, codes)
+            row = {"run": len(rows), **{n: float(x) for n, x in zip(factors, point)},
+                   **{natural_column_name(n): values[factor(c).field] for c, n in zip(codes, factors)}}
+            means, long = self._run_points(pd.DataFrame([row]), [with_factor_values(self.centre, values)],
+                                           [{"step": "confirmation", "run": len(rows)}], "confirmation")
+            rows.append(means.iloc[0].to_dict())
+            packings.append(long)
+            response = rows[-1][target.feature]
+            self.say(f"  confirmation point {len(rows) - 1}: objective {rows[-1]['objective']:.3g}; "
+                     + ", ".join(f"{t.feature} {rows[-1][t.feature]:.4g} +- {rows[-1][t.feature + '_sd']:.2g}"
+                                 for t in self.targets_fitted))
+            if not single or not np.isfinite(response):
+                break
+            error = steps.relative_error(response, target.measured)
+            if error <= cfg.confirmation_tolerance or len(rows) > cfg.confirmation_steps:
                 break
             tried = [[r[n] for n in factors] for r in rows]
-            point = steps.bracketing_step(tried, [r[RESPONSE] for r in rows], cfg.target_N)
+            point = steps.bracketing_step(tried, [r[target.feature] for r in rows], target.measured)
             if point is None:
-                grad = self.surface_model.gradient(tried[-1])[0]
-                point = steps.confirmation_step(tried[-1], grad, response, cfg.target_N, lowest)
+                grad = self.surface_models[target.feature].gradient(tried[-1])[0]
+                point = steps.confirmation_step(tried[-1], grad, response, target.measured, lowest)
         df = pd.DataFrame(rows)
         self.write_csv(df, "confirmation.csv")
-        best = int(np.nanargmin(np.abs(df[RESPONSE].to_numpy(float) - cfg.target_N)))
+        self.write_csv(pd.concat(packings, ignore_index=True), "confirmation_packings.csv")
+        best = int(np.nanargmin(df["objective"].to_numpy(float)))
         chosen = df.iloc[best]
         return {"runs": df.to_dict(orient="records"), "chosen": best,
                 "optimum": {n: float(chosen[natural_column_name(n)]) for n in factors},
                 "optimum_coded": [float(chosen[n]) for n in factors]}
 
+    def _validation_length(self, case):
+        length = self.config.validation_segment_length_m
+        return case if length is None else case.with_values({"fidelity.segment_length_m": float(length)})
+
     def validate(self, confirmation: dict) -> dict:
+        """The optimum on held-out packings (seeds the campaign never ran), optionally on a longer
+        segment; the other models, as context, on the first held-out packing."""
         cfg = self.config
-        self.say("[5/5] validation: optimum, centre (pre-optimised) and traditional models")
-        optimised = self.centre.with_values({factor(n.lower()).field: v for n, v in confirmation["optimum"].items()})
+        seeds = self.validation_seeds
+        self.say(f"[5/5] validation on {len(seeds)} held-out packings (seeds {seeds[0]}..{seeds[-1]})"
+                 + (f", {cfg.validation_segment_length_m * 1e3:g} mm segment" if cfg.validation_segment_length_m else ""))
+        codes = [n.lower() for n in confirmation["optimum"]]
+        optimised = with_factor_values(self.centre, {factor(c).field: v for c, v in zip(codes, confirmation["optimum"].values())})
         (self.folder / "optimised.toml").write_text(optimised.to_toml())
-        models = {"optimised": optimised, "pre_optimised": self.centre, "traditional": self.traditional}
+        others = {"pre_optimised": self.centre, "traditional": self.traditional}
         if cfg.recentre:
-            models["table1"] = self.published
-        seed = optimised.meta.seed
-        replicas = [optimised.with_values({"meta.seed": seed + k}) for k in range(1, cfg.validation_seeds)]
-        outcomes = self.outcomes(list(models.values()) + replicas,
-                                 [{"step": "validation", "model": m} for m in models]
-                                 + [{"step": "validation", "model": "optimised", "seed": r.meta.seed} for r in replicas])
-        feats = [o.features for o in outcomes]
-        by_model = dict(zip(models, feats))
-        seeds = pd.DataFrame({"packing_seed": [seed] + [r.meta.seed for r in replicas],
-                              RESPONSE: [f["max_force_N"] if f else np.nan
-                                         for f in [by_model["optimised"]] + feats[len(models):]]})
-        self.write_csv(seeds, "validation_seeds.csv")
+            others["table1"] = self.published
+        (opt_feats,), (opt_tables,) = self.evaluate([self._validation_length(optimised)],
+                                                    [{"step": "validation", "model": "optimised"}], seeds, curves=True)
+        other_feats, other_tables = self.evaluate([self._validation_length(c) for c in others.values()],
+                                                  [{"step": "validation", "model": m} for m in others], seeds[:1],
+                                                  curves=True)
         peaks = reference.table("peaks")
         physical = peaks[peaks["model"] == "physical"].set_index("peak")
-        measured = {"first_force_N": float(physical.loc["first", "force_N"]),
-                    "first_time_s": float(physical.loc["first", "time_s"]),
-                    "second_force_N": float(physical.loc["second", "force_N"]),
-                    "second_time_s": float(physical.loc["second", "time_s"])}
-        table = steps.validation_table({m: f or {} for m, f in by_model.items()}, measured)
+        measured = {"first_peak_force_N": float(physical.loc["first", "force_N"]),
+                    "first_peak_time_s": float(physical.loc["first", "time_s"]),
+                    "max_force_N": float(physical.loc["second", "force_N"]),
+                    "max_force_time_s": float(physical.loc["second", "time_s"])}
+        measured.update({t.feature: t.measured for t in self.targets})
+        features = steps.validation_features({k: [f[k] if f else np.nan for f in opt_feats] for k in FEATURES},
+                                             measured)
+        pd.DataFrame([{"packing_seed": s, **{k: (f[k] if f else np.nan) for k in FEATURES}}
+                      for s, f in zip(seeds, opt_feats)]).to_csv(self.folder / "validation_packings.csv", index=False,
+                                                                  float_format="%.10g")
+        table = self._validation_table(features, dict(zip(others, [f[0] for f in other_feats])), peaks, measured)
         self.write_csv(table, "validation.csv")
-        self._validation_curves(dict(zip(models, outcomes)))
-        best = by_model["optimised"]["max_force_N"] if by_model["optimised"] else float("nan")
-        error = 100 * steps.relative_error(best, cfg.target_N)
-        self.say(f"  optimised model: {best:.4g} N against {cfg.target_N:g} N ({error:.2f} %)")
-        spread = seeds[RESPONSE].dropna()
-        across = {"mean_N": float(spread.mean()), "sd_N": float(spread.std(ddof=1)) if spread.size > 1 else float("nan"),
-                  "n": int(spread.size)}
-        across["mean_error_pct"] = 100 * steps.relative_error(across["mean_N"], cfg.target_N)
-        if spread.size > 1:
-            self.say(f"  over {spread.size} packings: {across['mean_N']:.4g} +- {across['sd_N']:.2g} N "
-                     f"({across['mean_error_pct']:.1f} % from the target)")
-        return {"measured": measured, "features": by_model, "optimised_force_N": best,
-                "optimised_error_pct": error, "table": table.to_dict(orient="records"), "across_packings": across}
+        self._validation_curves(opt_tables, dict(zip(others, [t[0] for t in other_tables])), peaks)
+        for k, v in features.items():
+            self.say(f"  {k}: {v['mean']:.4g} +- {v['sd']:.2g} ({v['n']}) against {v['measured']:g} "
+                     f"({v['error_pct']:.1f} %)")
+        models = {m: f[0] for m, f in zip(others, other_feats)}
+        return {"measured": measured, "seeds": seeds, "segment_length_m": cfg.validation_segment_length_m,
+                "features": features, "models": models, "objective": self._objective_of(features),
+                "table": table.to_dict(orient="records")}
 
-    def _validation_curves(self, outcomes: dict) -> None:
-        from ..curves import plot_force_curves
+    def _objective_of(self, features: dict) -> float:
+        t = self.targets
+        return ensemble.objective([features[x.feature]["mean"] for x in t], [x.measured for x in t], [x.u for x in t],
+                                  [ensemble.standard_error(features[x.feature]["sd"], features[x.feature]["n"]) for x in t])
 
-        curves = {name: o.history.table for name, o in outcomes.items() if o.ok}
-        peaks = reference.table("peaks")
-        phys = peaks[peaks["model"] == "physical"]
-        plot_force_curves(curves, self.folder / "validation_curves.png", title="Validation: force against time",
-                          peaks={"measured peaks (Fig. 9)": list(zip(phys["time_s"], phys["force_N"]))})
+    @staticmethod
+    def _validation_table(features: dict, others: dict, peaks: pd.DataFrame, measured: dict) -> pd.DataFrame:
+        """Fig. 9's numbers: measured, the paper's models, ours (the optimum as mean +- sd over the
+        held-out packings; the other models on one packing), each with its error (%)."""
+        rows = [{"model": "measured (Fig. 9)", "source": "paper", "n": np.nan, **{k: measured[k] for k in FEATURES}}]
+        pairs = {"first": ("first_peak_force_N", "first_peak_time_s"), "second": ("max_force_N", "max_force_time_s")}
+        for model in ("traditional", "pre_optimised", "optimised"):
+            sub = peaks[peaks["model"] == model].set_index("peak")
+            row = {"model": model, "source": "paper", "n": np.nan}
+            for peak, (force, time) in pairs.items():
+                row[force], row[time] = float(sub.loc[peak, "force_N"]), float(sub.loc[peak, "time_s"])
+            rows.append(row)
+        rows.append({"model": "optimised", "source": "ours", "n": features["max_force_N"]["n"],
+                     **{k: features[k]["mean"] for k in FEATURES}, **{f"{k}_sd": features[k]["sd"] for k in FEATURES}})
+        for model, f in others.items():
+            rows.append({"model": model, "source": "ours", "n": 1 if f else 0,
+                         **{k: (f[k] if f else np.nan) for k in FEATURES}})
+        df = pd.DataFrame(rows)
+        for k in FEATURES:
+            df[f"{k}_error_pct"] = 100 * (df[k] - measured[k]).abs() / abs(measured[k])
+        return df
 
+    def _validation_curves(self, optimised_tables, other_tables: dict, peaks: pd.DataFrame) -> None:
+        from ..curves import plot_force_band
+
+        tables = [t for t in optimised_tables if t is not None]
+        # Where every held-out curve has samples: the band's n is then the ensemble's size throughout.
+        start = max(float(t["time_s"].iloc[0]) for t in tables)
+        end = min(float(t["time_s"].iloc[-1]) for t in tables)
+        grid = np.linspace(start, end, 400)
+        band = ensemble.band([(t["time_s"].to_numpy(), t["force_N"].to_numpy()) for t in tables], grid)
+        pd.DataFrame({"time_s": band["time_s"], "force_mean_N": band["mean"], "force_sd_N": band["sd"],
+                      "n": band["n"]}).to_csv(self.folder / "validation_band.csv", index=False, float_format="%.6g")
+        markers = {}
+        for model in peaks["model"].unique():
+            sub = peaks[peaks["model"] == model]
+            label = "measured peaks (Fig. 9)" if model == "physical" else f"paper {model} peaks"
+            markers[label] = list(zip(sub["time_s"], sub["force_N"]))
+        plot_force_band(band, self.folder / "validation_curves.png",
+                        label=f"optimised: mean +- sd over {len(tables)} held-out packings",
+                        curves={m: t for m, t in other_tables.items() if t is not None},
+                        peaks=markers, title="Validation: force against time")

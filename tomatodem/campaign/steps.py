@@ -9,13 +9,11 @@ import itertools
 import numpy as np
 import pandas as pd
 
-from ..case.factors import factor, to_natural
+from ..case.factors import factor
 from ..doe.bbd import box_behnken
 from ..doe.levels import bounded_to_natural, natural_column_name
 from ..doe.screen import FractionalFactorial
 from ..errors import CaseError
-
-RESPONSE = "F_N"  # the paper's "shear force": the largest force of the curve
 
 
 def code_name(code: str) -> str:
@@ -23,13 +21,30 @@ def code_name(code: str) -> str:
     return factor(code).code.upper()
 
 
+def factor_scale(case, code: str, half_range: float) -> tuple[float, float]:
+    """(mid, half-width) of a factor's coded unit, natural = mid + X x half-width: the paper's
+    factors +-``half_range`` of the case's value, an extra factor (x22..) its own range."""
+    f = factor(code)
+    if f.low is not None:
+        return (f.low + f.high) / 2, (f.high - f.low) / 2
+    centre = float(case.get(f.field))
+    return centre, half_range * abs(centre)
+
+
+def extra_mids(codes: list[str]) -> dict[str, float]:
+    """{case field: middle of its range} of the extra factors among ``codes``: the campaign's
+    centre sits in the middle of each extra factor's screening range."""
+    return {factor(c).field: (factor(c).low + factor(c).high) / 2 for c in codes if factor(c).low is not None}
+
+
 def screen_design(case, codes: list[str], n_runs: int, half_range: float) -> tuple[FractionalFactorial, pd.DataFrame]:
-    """The two-level screen around the case's own values, coded and natural columns."""
+    """The two-level screen around the case's own values (an extra factor over its own range),
+    coded and natural columns."""
     design = FractionalFactorial.standard(len(codes), n_runs, names=[code_name(c) for c in codes])
     df = design.frame()
     for c in codes:
-        centre = case.get(factor(c).field)
-        df[natural_column_name(code_name(c))] = [to_natural(centre, x, half_range) for x in df[code_name(c)]]
+        mid, unit = factor_scale(case, c, half_range)
+        df[natural_column_name(code_name(c))] = mid + unit * df[code_name(c)].to_numpy(float)
     return design, df
 
 
@@ -38,50 +53,52 @@ def natural_values(row: pd.Series, codes: list[str]) -> dict[str, float]:
     return {factor(c).field: float(row[natural_column_name(code_name(c))]) for c in codes}
 
 
-# A path may not take a factor below this fraction of its centre (stiffness, strength and
+# A path may not take a paper factor below this fraction of its centre (stiffness, strength and
 # bond radius must stay positive).
 MIN_FRACTION_OF_CENTRE = 0.1
 
 
-def ascent_step(coefficients: dict[str, float], response_at_centre: float, target: float, points: int,
-                half_range: float) -> float:
-    """Step of the key (largest) factor, in coded units, for a steepest-ascent path.
+def path_step(s_star: float, direction, paper: list[bool], points: int, half_range: float) -> float:
+    """Coded step per point of the key factor (|direction| = 1 on it) along a steepest path.
 
-    The paper steps one coded unit (20 %) per point. When the screen's plane says the target
-    lies further away than the path would reach, the step grows so that the plane reaches the
-    target halfway along the path; a steep plane never shrinks it below one unit. A descent
-    is capped so no factor falls below ``MIN_FRACTION_OF_CENTRE`` of its centre.
+    ``s_star``: where the screen's plane puts the objective's minimum along the path, in key
+    units (``ensemble.path_minimum``). The paper steps one coded unit (20 %) per point; when the
+    minimum lies further, the step grows so the path reaches it halfway, never below one unit.
+    Capped so no falling paper factor goes below ``MIN_FRACTION_OF_CENTRE`` of its centre at the
+    last point (an extra factor is clamped to its valid range instead: ``clamp_to_valid``).
     """
-    b = np.array(list(coefficients.values()), float)
-    key = np.abs(b).max()
-    if key == 0:
-        raise CaseError("ascent", "all carried coefficients are zero: no direction to move in")
-    per_unit = float(b @ b) / key            # response change per coded unit of the key factor
+    d = np.asarray(direction, float)
     halfway = (points - 1) / 2
-    step = max(1.0, abs(target - response_at_centre) / (per_unit * halfway))
-    # Factor j moves by sign * (b_j / key) * step per point; those moving down must stay
-    # above MIN_FRACTION_OF_CENTRE of their centre at the last point.
-    sign = 1.0 if target >= response_at_centre else -1.0
-    falling = np.abs(b[sign * b < 0])
+    step = max(1.0, s_star / halfway) if np.isfinite(s_star) else 1.0
+    falling = np.abs(d[(d < 0) & np.asarray(paper, bool)])
     if falling.size:
-        step = min(step, (1 - MIN_FRACTION_OF_CENTRE) / half_range / ((points - 1) * falling.max() / key))
+        step = min(step, (1 - MIN_FRACTION_OF_CENTRE) / half_range / ((points - 1) * falling.max()))
     return float(step)
 
 
-def bracket(responses: list[float], target: float) -> dict:
-    """The ascent points that bound the response-surface region.
+def clamp_to_valid(values: dict[str, float], codes: list[str]) -> dict[str, float]:
+    """Natural values of extra factors clipped into their valid (case schema) range."""
+    out = dict(values)
+    for c in codes:
+        f = factor(c)
+        if f.valid is not None and f.field in out:
+            out[f.field] = float(np.clip(out[f.field], *f.valid))
+    return out
 
-    As in the paper: the point closest to the target, and its neighbours on either side
-    (the paper's trials 1 and 3 around trial 2). At an end of the path the region is the
-    closest point and its one neighbour; ``reached`` says whether the path crossed the target.
+
+def bracket(objectives: list[float]) -> dict:
+    """The path points that bound the response-surface region.
+
+    As in the paper: the point of least objective, and its neighbours on either side (the
+    paper's trials 1 and 3 around trial 2). At an end of the path the region is that point and
+    its one neighbour; ``reached`` says whether the path passed the minimum (it lies inside).
     """
-    r = np.asarray(responses, float)
-    if r.size < 2 or not np.all(np.isfinite(r)):
-        raise CaseError("ascent", "need at least two finite responses on the path")
-    closest = int(np.argmin(np.abs(r - target)))
+    r = np.asarray(objectives, float)
+    if r.size < 2 or not np.any(np.isfinite(r)):
+        raise CaseError("ascent", "need at least two points with a finite objective on the path")
+    closest = int(np.nanargmin(np.where(np.isfinite(r), r, np.nan)))
     low, high = max(closest - 1, 0), min(closest + 1, r.size - 1)
-    reached = bool(np.any(r <= target) and np.any(r >= target))
-    return {"closest": closest, "low": low, "high": high, "reached": reached}
+    return {"closest": closest, "low": low, "high": high, "reached": bool(0 < closest < r.size - 1)}
 
 
 def response_surface_design(factors: list[str], low: list[float], high: list[float], centre_points: int,
@@ -163,16 +180,12 @@ def relative_error(simulated: float, measured: float) -> float:
     return abs(simulated - measured) / abs(measured)
 
 
-def validation_table(features_by_model: dict[str, dict], measured: dict[str, float]) -> pd.DataFrame:
-    """Per model: first and maximum (second) peak force and time against the measurement,
-    with each relative error (%)."""
-    rows = []
-    pairs = (("first_peak_force_N", "first_force_N"), ("first_peak_time_s", "first_time_s"),
-             ("max_force_N", "second_force_N"), ("max_force_time_s", "second_time_s"))
-    for model, feats in features_by_model.items():
-        row = {"model": model}
-        for feat, key in pairs:
-            row[key] = feats.get(feat, float("nan"))
-            row[f"{key}_error_pct"] = 100 * relative_error(row[key], measured[key])
-        rows.append(row)
-    return pd.DataFrame(rows)
+def validation_features(values_by_feature: dict[str, list[float]], measured: dict[str, float]) -> dict:
+    """Per Fig. 9 number: measured, ensemble mean, sd, n and the mean's error (%)."""
+    from .ensemble import summary
+
+    out = {}
+    for name, values in values_by_feature.items():
+        s = summary(values)
+        out[name] = {"measured": measured[name], **s, "error_pct": 100 * relative_error(s["mean"], measured[name])}
+    return out

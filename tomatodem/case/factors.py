@@ -1,8 +1,14 @@
-"""The paper's calibration factors x1..x21 and their coded levels.
+"""The calibration factors and their coded levels.
 
-x1..x20 are Table 1 (kn, ks, sigma_max, tau_max for the five layer pairs), x21 the bond
-radius. Coded level X = (x - centre) / (half_range * centre): the paper's +-20 % screen is
-half_range = 0.2, so X = +-1 are the high and low levels.
+x1..x21 are the paper's: x1..x20 Table 1 (kn, ks, sigma_max, tau_max for the five layer
+pairs), x21 the bond radius. Coded level X = (x - centre) / (half_range * centre): the paper's
++-20 % screen is half_range = 0.2, so X = +-1 are the high and low levels.
+
+x22.. are ours (issue 19): quantities that set the stem's compliance and its travel to failure,
+which none of the paper's 21 does once the separation rule breaks the bonds (docs/bond-model.md).
+Each has its own screening range (``low``, ``high``: X = -1 and +1, natural = mid + X x half-width)
+instead of +-20 % of the case's value, because a void pith starts at 0 and a contact radius
+factor lives in [1, 2]; and a ``valid`` range from the case schema that no step may leave.
 """
 
 from __future__ import annotations
@@ -23,6 +29,9 @@ class Factor:
     field: str     # dotted case field
     label: str     # what the paper calls it
     unit: str
+    low: float | None = None     # screening range of an extra factor (x22..); None: +-half_range of the centre
+    high: float | None = None
+    valid: tuple[float, float] | None = None   # the case schema's range (an extra factor's steps stay in it)
 
 
 def _build() -> dict[str, Factor]:
@@ -38,12 +47,44 @@ def _build() -> dict[str, Factor]:
 
 FACTORS: dict[str, Factor] = _build()
 
+# Ranges (measured on packing 1 of the 12 mm quick segment, issue 19): the particles' shear
+# modulus at x0.3 with bonds x0.2 moved the peak from 1.57 s to 2.48 s; contact radius factor 1.5
+# and 1.75 to 1.87 s and 2.26 s; a 1 mm void pith to 3.12 s. The pith's outer radius is 2 mm in
+# the paper cases, so 1.5 mm keeps a pith annulus. There is no per-layer particle modulus in the
+# case schema (one [material] for all tissue): the pith's own stiffness is x1 and x6, its bonds'.
+# Valid ranges: the schema's, narrowed where the geometry refuses more: a contact radius factor of
+# 2.0 would let the paper cases' pith bond to the epidermis across the 0.75 mm xylem.
+EXTRA_FACTORS: dict[str, Factor] = {
+    "x22": Factor("x22", "material.shear_modulus_Pa", "particle shear (contact) modulus G", "Pa",
+                  low=1.0e7, high=3.4e7, valid=(1e3, 1e12)),
+    "x23": Factor("x23", "bonds.contact_radius_factor", "contact radius factor (bonding and separation break)", "",
+                  low=1.25, high=1.75, valid=(1.0, 1.95)),
+    "x24": Factor("x24", "effects.void_pith.void_radius_m", "void pith radius", "m",
+                  low=0.0, high=1.0e-3, valid=(0.0, 1.5e-3)),
+}
+ALL_FACTORS: dict[str, Factor] = {**FACTORS, **EXTRA_FACTORS}
+
 
 def factor(code: str) -> Factor:
     key = code.lower()
-    if key not in FACTORS:
-        raise CaseError("factor", f"expected one of x1..x21, got {code!r}")
-    return FACTORS[key]
+    if key not in ALL_FACTORS:
+        raise CaseError("factor", f"expected one of x1..x{len(ALL_FACTORS)}, got {code!r}")
+    return ALL_FACTORS[key]
+
+
+def with_factor_values(case, values: dict[str, float]):
+    """``case.with_values`` for factor fields, adding an effect's table when a factor lives in
+    one the case does not have yet (x24: ``effects.void_pith``)."""
+    from . import Case, _strip_derived
+
+    missing = {f for f in values if f.startswith("effects.") and f.split(".")[1] not in case.get("effects")}
+    if not missing:
+        return case.with_values(values)
+    doc = case.to_dict()
+    for f in missing:
+        _, name, param = f.split(".")
+        doc.setdefault("effects", {}).setdefault(name, {})[param] = values[f]
+    return Case(_strip_derived(doc)).with_values({f: v for f, v in values.items() if f not in missing})
 
 
 def to_natural(centre: float, coded: float, half_range: float = DEFAULT_HALF_RANGE) -> float:

@@ -1,13 +1,38 @@
-"""`tomatodem calibrate`: the paper's calibration workflow on a real solver."""
+"""`tomatodem calibrate`: the paper's calibration workflow on a real solver, on ensembles of
+packings and against the whole measured test (docs/campaign.md)."""
 
 from pathlib import Path
 
 import click
 
-from ..campaign.run import Campaign, CampaignConfig
+from ..campaign.run import FIG9_PEAKS, Campaign, CampaignConfig
+from ..campaign.targets import FEATURES, MAX_FORCE
+from ..case.factors import ALL_FACTORS
+from ..errors import CaseError
 from ..simulate import default_store
 from ..solvers import SOLVERS
 from ._output import emit, json_option
+
+
+def _factor_list(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    codes = [c.strip().lower() for c in text.split(",") if c.strip()]
+    unknown = [c for c in codes if c not in ALL_FACTORS]
+    if unknown or not codes:
+        raise CaseError("factors", f"expected a comma-separated list of x1..x{len(ALL_FACTORS)}, got {text!r}")
+    return codes
+
+
+def result_document(summary: dict) -> dict:
+    """What ``calibrate --json`` prints: the optimum and its held-out validation, per Fig. 9 number
+    ``validation.features.<name>`` with measured, mean, sd, n and error_pct."""
+    val = summary["validation"]
+    return {"report": summary["report"], "targets": summary["targets"], "packings": summary["config"]["packings"],
+            "stiffness_scale": summary["recentre"]["scale"], "optimum": summary["confirmation"]["optimum"],
+            "validation": {"seeds": val["seeds"], "segment_length_m": val["segment_length_m"],
+                           "objective": val["objective"], "features": val["features"]},
+            "runs": summary["runs"]}
 
 
 @click.command()
@@ -17,9 +42,22 @@ from ._output import emit, json_option
 @click.option("--solver", type=click.Choice(SOLVERS), default="liggghts", show_default=True)
 @click.option("--fidelity", type=click.Choice(["quick", "paper"]), default="quick", show_default=True)
 @click.option("--jobs", type=click.IntRange(1, 1024), default=None, help="Solver runs at a time (default: cores).")
-@click.option("--target-from", type=click.Choice(["reference"]), default="reference", show_default=True,
-              help="Where the target shear force comes from: the paper's measured 28.9 N.")
-@click.option("--target", type=float, default=None, help="A target force (N) instead of the reference.")
+@click.option("--targets", "targets", default=None,
+              help=f"What to calibrate to: a peaks CSV (first and second peak, force and time; optional force_u_N, "
+                   f"time_u_s columns), a curve CSV, or {MAX_FORCE} (the paper's single number). "
+                   "Default: the Fig. 9 physical peaks.")
+@click.option("--target", type=float, default=None, help=f"With --targets {MAX_FORCE}: a target force (N) instead "
+                                                         "of the paper's 28.9 N.")
+@click.option("--packings", type=click.IntRange(1, 1000), default=3, show_default=True,
+              help="Packings (seeds) per design point, the same seeds at every point.")
+@click.option("--validation-packings", type=click.IntRange(1, 1000), default=5, show_default=True,
+              help="Held-out packings the optimum is validated on (seeds the campaign never ran).")
+@click.option("--validation-length", "validation_length_m", type=float, default=None,
+              help="Segment length (m) of the validation runs at quick fidelity (default: the campaign's).")
+@click.option("--factors", "factors", default=None,
+              help="Comma-separated factor codes to screen (default: x1..x24; `tomatodem case schema` lists them).")
+@click.option("--screen-runs", type=click.IntRange(4, 1024), default=32, show_default=True,
+              help="Points of the two-level screen (a power of two above the number of factors).")
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None)
 @click.option("--folder", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Campaign folder (default: campaigns/<case>-<solver>-<fidelity>).")
@@ -31,23 +69,32 @@ from ._output import emit, json_option
                    "bond-stiffness multiplier.")
 @click.option("--no-progress", is_flag=True)
 @json_option
-def calibrate(case_name, traditional_case, solver, fidelity, jobs, target_from, target, store, folder, scheduler,
-              cluster, allow_failed, no_recentre, no_progress, as_json):
-    """Screen -> steepest ascent -> response surface -> optimum -> validation -> report."""
+def calibrate(case_name, traditional_case, solver, fidelity, jobs, targets, target, packings, validation_packings,
+              validation_length_m, factors, screen_runs, store, folder, scheduler, cluster, allow_failed, no_recentre, no_progress,
+              as_json):
+    """Re-centre -> screen -> steepest descent -> response surfaces -> optimum -> held-out validation -> report."""
+    targets = targets or str(FIG9_PEAKS)
+    if target is not None and targets != MAX_FORCE:
+        raise CaseError("target", f"a single target force goes with --targets {MAX_FORCE}")
     config = CampaignConfig(case=case_name, traditional_case=traditional_case, solver=solver, fidelity=fidelity,
                             jobs=jobs, backend="dask" if (scheduler or cluster) else "local", scheduler=scheduler,
-                            allow_failed=allow_failed, recentre=not no_recentre)
+                            allow_failed=allow_failed, recentre=not no_recentre, targets=targets, packings=packings,
+                            validation_packings=validation_packings, validation_segment_length_m=validation_length_m,
+                            screen_runs=screen_runs)
     if target is not None:
         config.target_N = target
+    chosen = _factor_list(factors)
+    if chosen:
+        config.factors = chosen
     folder = folder or Path("campaigns") / f"{Path(case_name).stem}-{solver}-{fidelity}"
     campaign = Campaign(config, store=store or default_store(), folder=folder, progress=not no_progress)
     campaign.announce_estimate()
     summary = campaign.run()
     val = summary["validation"]
-    emit({"report": summary["report"], "stiffness_scale": summary["recentre"]["scale"],
-          "optimum": summary["confirmation"]["optimum"],
-          "optimised_force_N": val["optimised_force_N"], "target_N": config.target_N,
-          "optimised_error_pct": val["optimised_error_pct"], "runs": summary["runs"]}, as_json,
+    emit(result_document(summary), as_json,
          text=("optimum: " + ", ".join(f"{k} = {v:.4g}" for k, v in summary["confirmation"]["optimum"].items())
-               + f"\nvalidation: {val['optimised_force_N']:.4g} N against {config.target_N:g} N "
-               f"({val['optimised_error_pct']:.2f} %)\nreport: {summary['report']}"))
+               + "\nvalidation on held-out packings:\n"
+               + "\n".join(f"  {k}: {val['features'][k]['mean']:.4g} +- {val['features'][k]['sd']:.2g} "
+                           f"({val['features'][k]['n']}) against {val['features'][k]['measured']:g} "
+                           f"({val['features'][k]['error_pct']:.1f} %)" for k in FEATURES)
+               + f"\nreport: {summary['report']}"))

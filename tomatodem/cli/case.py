@@ -3,7 +3,7 @@
 import click
 
 from ..case import builtin_names, load_case
-from ..case.factors import FACTORS
+from ..case.factors import ALL_FACTORS
 from ..case.schema import BOND_TYPE_FIELDS, LAYER_FIELDS, SCHEMA
 from ..effects import EFFECTS
 from ._output import emit, json_option
@@ -61,7 +61,11 @@ def schema(as_json):
     rows += list(_rows("bonds.<type>.", BOND_TYPE_FIELDS))
     for name, spec in EFFECTS.items():
         rows += list(_rows(f"effects.{name}.", spec))
-    factors = [{"code": f.code, "field": f.field, "label": f.label, "unit": f.unit} for f in FACTORS.values()]
+    factors = [{"code": f.code, "field": f.field, "label": f.label, "unit": f.unit, "low": f.low, "high": f.high,
+                "valid": f.valid} for f in ALL_FACTORS.values()]
     text = "\n".join(f"{r['field']:<40} {r['allowed']:<45} {r['doc']}" for r in rows)
-    text += "\n\nCalibration factors:\n" + "\n".join(f"{f['code']:<4} {f['field']:<36} {f['label']}" for f in factors)
+    text += "\n\nCalibration factors (x1..x21 screened at +-20 % of the case's value, x22.. over low..high):\n" + "\n".join(
+        f"{f['code']:<4} {f['field']:<36} {f['label']}"
+        + (f" [{f['low']:g} .. {f['high']:g}; valid {f['valid'][0]:g} .. {f['valid'][1]:g}]" if f["low"] is not None else "")
+        for f in factors)
     emit({"fields": rows, "factors": factors}, as_json, text=text)

@@ -91,8 +91,13 @@ class ScreenAnalysis:
 
 
 def analyse_screen(df: pd.DataFrame, response: str, factors: list[str] | None = None,
-                   threshold: float = 0.01) -> ScreenAnalysis:
-    """Main-effects ANOVA of a two-level screen (partial SS; equal to sequential when orthogonal)."""
+                   threshold: float = 0.01, error: tuple[float, int] | None = None) -> ScreenAnalysis:
+    """Main-effects ANOVA of a two-level screen (partial SS; equal to sequential when orthogonal).
+
+    ``error``: (SS, df) of a pure error measured by replicates (an ensemble's packings, each a
+    row of ``df``); F and p then test each effect against it instead of against the residual,
+    which also holds the lack of fit of the main-effects model, and a design saturated in its
+    points still gets an ANOVA."""
     if not (0 < threshold < 1):
         raise CaseError("threshold", f"must be in (0, 1), got {threshold}")
     factors = coded_factor_columns(df, factors)
@@ -112,6 +117,12 @@ def analyse_screen(df: pd.DataFrame, response: str, factors: list[str] | None = 
         model = anova.iloc[0].drop("term").to_dict()
         residual = anova.iloc[-1].drop("term").to_dict()
         method, margins = "anova", None
+        if error is not None and error[1] > 0 and error[0] > 0:
+            ms_pe = error[0] / error[1]
+            table["F"] = table["mean_sq"] / ms_pe
+            table["p"] = stats.f.sf(table["F"].to_numpy(float), 1, error[1])
+            residual.update(pure_error_ss=float(error[0]), pure_error_df=int(error[1]))
+            method = "anova against pure error"
     else:
         result = lenth(table["effect"].to_numpy())
         table["sum_sq"] = len(y) * coef**2

@@ -115,10 +115,21 @@ class SecondOrderModel:
             "pure_error_df": df_pe,
         }
 
-    def anova(self, ss_type: str = "partial") -> pd.DataFrame:
-        """Model, terms, Residual, then Lack of Fit and Pure Error when replicates exist."""
+    def anova(self, ss_type: str = "partial", error: str = "residual") -> pd.DataFrame:
+        """Model, terms, Residual, then Lack of Fit and Pure Error when replicates exist.
+
+        ``error="pure_error"``: the model's and each term's F against MS(pure error) instead of
+        the residual's (which pools the lack of fit in): the ensemble campaign's choice, where
+        every point is replicated on the same packings."""
+        if error not in ("residual", "pure_error"):
+            raise CaseError("error", f"must be residual or pure_error, got {error!r}")
         table = self.fit.anova(ss_type)
         ss_pe, df_pe = pure_error(self.x, self.fit.y)
+        if error == "pure_error" and df_pe > 0 and ss_pe > 0:
+            terms = ~table["term"].isin(["Residual"])
+            table.loc[terms, "F"] = table.loc[terms, "mean_sq"] / (ss_pe / df_pe)
+            table.loc[terms, "p"] = stats.f.sf(table.loc[terms, "F"].to_numpy(float),
+                                               table.loc[terms, "df"].to_numpy(float), df_pe)
         if df_pe > 0:
             df_lof = self.fit.df_residual - df_pe
             ss_lof = self.fit.sse - ss_pe

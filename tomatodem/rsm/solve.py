@@ -151,3 +151,42 @@ def distance_to_level_set(model, target: float, point) -> dict:
         "nearest_solution": x,
         "distance": float(np.sqrt((x - p) @ (x - p))),
     }
+
+
+def least_squares_optimum(models, measured, sigma, tolerance: float = 1e-6) -> dict:
+    """The point of the coded cube where J(x) = sum_t ((model_t(x) - measured_t) / sigma_t)^2 is
+    least, for fitted surfaces ``models`` (one per target), and among the points within
+    ``tolerance`` x max(1, J_min) of that least value the one nearest the design centre: with one
+    target (or more factors than targets) the minimum is a whole level set, and the nearest point
+    is the least extrapolation, as ``solve_target`` picks."""
+    measured, sigma = np.asarray(measured, float), np.asarray(sigma, float)
+    k = len(models[0].factors)
+
+    def J(x):
+        z = (np.array([m.predict(x)[0] for m in models]) - measured) / sigma
+        return float(z @ z)
+
+    def dJ(x):
+        r = (np.array([m.predict(x)[0] for m in models]) - measured) / sigma**2
+        return 2.0 * sum(ri * m.gradient(x)[0] for ri, m in zip(r, models))
+
+    pts = _grid(k, _grid_size(k))
+    values = np.sum([((m.predict(pts) - y) / s) ** 2 for m, y, s in zip(models, measured, sigma)], axis=0)
+    best_x, best_j = None, np.inf
+    for start in pts[np.argsort(values)[:5]]:
+        res = optimize.minimize(J, start, jac=dJ, bounds=[(-1, 1)] * k, method="L-BFGS-B")
+        if res.fun < best_j:
+            best_x, best_j = np.clip(res.x, -1, 1), float(res.fun)
+    limit = best_j + tolerance * max(1.0, best_j)
+    near = optimize.minimize(lambda x: float(x @ x), best_x, jac=lambda x: 2 * x, method="SLSQP",
+                             bounds=[(-1, 1)] * k, constraints=[{"type": "ineq", "fun": lambda x: limit - J(x),
+                                                                 "jac": lambda x: -dJ(x)}],
+                             options={"ftol": 1e-14, "maxiter": 500})
+    x = np.clip(near.x, -1, 1)
+    if not J(x) <= limit * (1 + 1e-9):
+        x = best_x
+    inside = bool(np.all(np.abs(x) < 1 - 1e-6))
+    return {"point": x, "objective": J(x), "inside": inside,
+            "predicted": [float(m.predict(x)[0]) for m in models],
+            "message": (f"least objective J = {J(x):.4g} over [-1, 1]^{k} "
+                        + ("inside the region" if inside else "on the region's boundary: the optimum may lie beyond it"))}

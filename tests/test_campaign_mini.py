@@ -6,6 +6,7 @@ surface, validation on 2 held-out packings of a 2.5 mm segment and the report. 2
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -115,12 +116,18 @@ def test_validation_runs_on_held_out_packings_of_the_longer_segment(campaign):
     assert (band["n"] == 2).all() and np.isfinite(band["force_sd_N"]).all()
 
 
-def test_a_second_run_is_served_from_the_store(campaign):
+def test_a_second_run_is_served_from_the_store_and_shows_a_baseline(campaign):
     camp, first = campaign
-    again = Campaign(camp.config, store=camp.store, folder=camp.folder, progress=False)
+    # The finished campaign as the baseline of the next (in use: a --targets max-force campaign's folder).
+    again = Campaign(replace(camp.config, baseline=str(camp.folder)), store=camp.store, folder=camp.folder,
+                     progress=False)
     second = again.run()
     assert first["ran"] > 0 and second["ran"] == 0
     assert second["runs"] == first["runs"] and second["surface"]["optimum"] == first["surface"]["optimum"]
+    table = pd.read_csv(camp.folder / "validation.csv").set_index("model")
+    row = table.loc["max-force campaign (baseline)"]
+    for name in FEATURES:
+        assert row[name] == pytest.approx(first["validation"]["features"][name]["mean"])
 
 
 def _calibrate(*args):
@@ -138,4 +145,6 @@ def test_bad_targets_and_packings_are_refused_naming_the_field(tmp_path):
     assert result.returncode == 2 and "force_u_N, row 1" in result.stderr
     result = _calibrate("--packings", "0", "--folder", folder, "--store", store)
     assert result.returncode == 2 and "packings" in result.stderr
+    result = _calibrate("--baseline", tmp_path / "no-campaign", "--folder", folder, "--store", store)
+    assert result.returncode == 2 and "baseline" in result.stderr
     assert not folder.exists() and not store.exists()

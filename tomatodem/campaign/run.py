@@ -78,6 +78,7 @@ class CampaignConfig:
     packings: int = 3             # packings (seeds) per design point, the same at every point
     validation_packings: int = 5  # held-out seeds after every seed the campaign ran
     validation_segment_length_m: float | None = None   # validation segment (quick fidelity); None: the campaign's
+    baseline: str | None = None   # folder of a finished `--targets max-force` campaign: the baseline row of validation
     screen_runs: int = 32
     half_range: float = 0.2
     threshold: float = 0.01
@@ -106,6 +107,23 @@ def _check_config(cfg: CampaignConfig) -> None:
     length = cfg.validation_segment_length_m
     if length is not None and not (isinstance(length, (int, float)) and 0 < length <= 1.0):
         raise CaseError("validation_segment_length_m", f"expected a length in (0, 1] m, got {length!r}")
+
+
+def _baseline_features(folder: str) -> dict:
+    """The held-out validation of a finished campaign (its ``campaign.json``), per Fig. 9 number."""
+    path = Path(folder) / "campaign.json"
+    try:
+        features = json.loads(path.read_text())["validation"]["features"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise CaseError("baseline", f"expected the folder of a finished ensemble campaign (with campaign.json "
+                                    f"holding validation.features), got {str(folder)!r}") from None
+    if not isinstance(features, dict) or any(not isinstance(features.get(k), dict) for k in FEATURES):
+        raise CaseError("baseline", f"{path.name} has no validation features for {', '.join(FEATURES)}")
+    return {k: {"mean": _number(features[k].get("mean")), "n": features[k].get("n")} for k in FEATURES}
+
+
+def _number(value) -> float:
+    return float(value) if isinstance(value, (int, float)) else float("nan")
 
 
 class Campaign:
@@ -138,6 +156,7 @@ class Campaign:
         self.seeds = [base + k for k in range(config.packings)]
         first_held_out = base + (config.packings if config.packings > 1 else config.centre_points)
         self.validation_seeds = [first_held_out + k for k in range(config.validation_packings)]
+        self.baseline = _baseline_features(config.baseline) if config.baseline else None
         self.runs_done = 0   # run results used
         self.runs_ran = 0    # of those, solver processes started by this campaign
 
@@ -215,12 +234,12 @@ class Campaign:
                                   [ensemble.standard_error(row[f"{x.feature}_sd"], int(row[f"{x.feature}_n"]))
                                    for x in t])
 
-    def sigmas(self, pure_ms: dict[str, float]) -> np.ndarray:
+    def sigmas(self, targets, pure_ms: dict[str, float]) -> np.ndarray:
         """Per target the s of a fitted mean: its uncertainty and sqrt(MS(pure error) / N)."""
         n = self.config.packings
         return np.array([ensemble.combined_uncertainty(
             t.u, math.sqrt(pure_ms[t.feature] / n) if np.isfinite(pure_ms.get(t.feature, np.nan)) else 0.0)
-            for t in self.targets])
+            for t in targets])
 
     # -- the time it will take -------------------------------------------------------
 
@@ -391,8 +410,7 @@ class Campaign:
                              self.folder / f"screen_half_normal_{t.feature}.png",
                              title=f"Screen: half-normal plot of effects on {t.feature}")
         m0 = np.array([float(means[t.feature].mean()) for t in targeted])
-        sigma = np.array([ensemble.combined_uncertainty(
-            t.u, math.sqrt(pure_ms[t.feature] / n) if np.isfinite(pure_ms[t.feature]) else 0.0) for t in targeted])
+        sigma = self.sigmas(targeted, pure_ms)
         slopes = np.array([analyses[t.feature].table["coefficient"].to_numpy(float) for t in targeted])
         grad = ensemble.objective_gradient(m0, [t.measured for t in targeted], sigma, slopes)
         order = [names[j] for j in np.argsort(-np.abs(grad))]
@@ -500,7 +518,7 @@ class Campaign:
             st = model.statistics()
             pure[t.feature] = st["pure_error_ss"] / st["pure_error_df"] if st["pure_error_df"] else float("nan")
         self.write_csv(pd.concat(anovas, ignore_index=True), "surface_anova.csv")
-        sigma = self.sigmas(pure)[[self.targets.index(t) for t in self.targets_fitted]]
+        sigma = self.sigmas(self.targets_fitted, pure)
         solution = least_squares_optimum(list(models.values()), [t.measured for t in self.targets_fitted], sigma)
         point = solution["point"]
         bounds = list(zip(low, high))
@@ -619,7 +637,8 @@ class Campaign:
         pd.DataFrame([{"packing_seed": s, **{k: (f[k] if f else np.nan) for k in FEATURES}}
                       for s, f in zip(seeds, opt_feats)]).to_csv(self.folder / "validation_packings.csv", index=False,
                                                                   float_format="%.10g")
-        table = self._validation_table(features, dict(zip(others, [f[0] for f in other_feats])), peaks, measured)
+        table = self._validation_table(features, dict(zip(others, [f[0] for f in other_feats])), peaks, measured,
+                                       self.baseline)
         self.write_csv(table, "validation.csv")
         self._validation_curves(opt_tables, dict(zip(others, [t[0] for t in other_tables])), peaks)
         for k, v in features.items():
@@ -636,9 +655,11 @@ class Campaign:
                                   [ensemble.standard_error(features[x.feature]["sd"], features[x.feature]["n"]) for x in t])
 
     @staticmethod
-    def _validation_table(features: dict, others: dict, peaks: pd.DataFrame, measured: dict) -> pd.DataFrame:
+    def _validation_table(features: dict, others: dict, peaks: pd.DataFrame, measured: dict,
+                          baseline: dict | None = None) -> pd.DataFrame:
         """Fig. 9's numbers: measured, the paper's models, ours (the optimum as mean +- sd over the
-        held-out packings; the other models on one packing), each with its error (%)."""
+        held-out packings; the other models on one packing; a max-force campaign's optimum as the
+        baseline when given), each with its error (%)."""
         rows = [{"model": "measured (Fig. 9)", "source": "paper", "n": np.nan, **{k: measured[k] for k in FEATURES}}]
         pairs = {"first": ("first_peak_force_N", "first_peak_time_s"), "second": ("max_force_N", "max_force_time_s")}
         for model in ("traditional", "pre_optimised", "optimised"):
@@ -649,6 +670,9 @@ class Campaign:
             rows.append(row)
         rows.append({"model": "optimised", "source": "ours", "n": features["max_force_N"]["n"],
                      **{k: features[k]["mean"] for k in FEATURES}, **{f"{k}_sd": features[k]["sd"] for k in FEATURES}})
+        if baseline:
+            rows.append({"model": "max-force campaign (baseline)", "source": "ours", "n": baseline["max_force_N"]["n"],
+                         **{k: baseline[k]["mean"] for k in FEATURES}})
         for model, f in others.items():
             rows.append({"model": model, "source": "ours", "n": 1 if f else 0,
                          **{k: (f[k] if f else np.nan) for k in FEATURES}})

@@ -58,6 +58,9 @@ def result_document(summary: dict) -> dict:
               help="Comma-separated factor codes to screen (default: x1..x24; `tomatodem case schema` lists them).")
 @click.option("--screen-runs", type=click.IntRange(4, 1024), default=32, show_default=True,
               help="Points of the two-level screen (a power of two above the number of factors).")
+@click.option("--baseline", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Folder of a finished --targets max-force campaign: its held-out validation is the baseline row "
+                   "of this report's Fig. 9 table.")
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None)
 @click.option("--folder", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Campaign folder (default: campaigns/<case>-<solver>-<fidelity>).")
@@ -70,7 +73,7 @@ def result_document(summary: dict) -> dict:
 @click.option("--no-progress", is_flag=True)
 @json_option
 def calibrate(case_name, traditional_case, solver, fidelity, jobs, targets, target, packings, validation_packings,
-              validation_length_m, factors, screen_runs, store, folder, scheduler, cluster, allow_failed, no_recentre, no_progress,
+              validation_length_m, factors, screen_runs, baseline, store, folder, scheduler, cluster, allow_failed, no_recentre, no_progress,
               as_json):
     """Re-centre -> screen -> steepest descent -> response surfaces -> optimum -> held-out validation -> report."""
     targets = targets or str(FIG9_PEAKS)
@@ -80,7 +83,7 @@ def calibrate(case_name, traditional_case, solver, fidelity, jobs, targets, targ
                             jobs=jobs, backend="dask" if (scheduler or cluster) else "local", scheduler=scheduler,
                             allow_failed=allow_failed, recentre=not no_recentre, targets=targets, packings=packings,
                             validation_packings=validation_packings, validation_segment_length_m=validation_length_m,
-                            screen_runs=screen_runs)
+                            screen_runs=screen_runs, baseline=str(baseline) if baseline else None)
     if target is not None:
         config.target_N = target
     chosen = _factor_list(factors)

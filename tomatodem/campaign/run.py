@@ -537,9 +537,15 @@ class Campaign:
                 "lack_of_fit": {f: m.lack_of_fit_note() for f, m in models.items()},
                 "solution": {k: v for k, v in solution.items() if k != "point"},
                 "optimum_coded": [float(x) for x in point], "optimum": optimum,
-                "as_given": {n: float(with_factor_values(self.published, steps.extra_mids([n.lower()]))
-                                      .get(factor(n.lower()).field)) for n in factors},
+                "as_given": {n: self._as_given(n) for n in factors},
                 "predicted": dict(zip(models, solution["predicted"]))}
+
+    def _as_given(self, name: str) -> float:
+        """A factor's value in the case as given; an effect the case does not have is off (0)."""
+        try:
+            return float(self.published.get(factor(name.lower()).field))
+        except CaseError:
+            return 0.0
 
     def _surface_plots(self, model, factors, bounds, response: str) -> None:
         from ..doe.plots import surface_plot

@@ -19,15 +19,7 @@ def plot_force_curves(curves: dict, path: Path, title: str = "", peaks: dict | N
     for label, points in (peaks or {}).items():
         t, f = zip(*points)
         ax.plot(t, f, "k*", ms=10, label=label)
-    ax.set_xlabel("time in the physical test (s)")
-    ax.set_ylabel("blade force (N)")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, ax, path, title, legend_size=8)
 
 
 MARKERS = ("k*", "bs", "g^", "rD", "mv")
@@ -46,11 +38,15 @@ def plot_force_band(band: dict, path: Path, label: str, curves: dict | None = No
     for (name, points), style in zip((peaks or {}).items(), MARKERS):
         tt, ff = zip(*points)
         ax.plot(tt, ff, style, ms=9 if style == "k*" else 6, label=name)
+    return _save(fig, ax, path, title, legend_size=7)
+
+
+def _save(fig, ax, path: Path, title: str, legend_size: int) -> Path:
     ax.set_xlabel("time in the physical test (s)")
     ax.set_ylabel("blade force (N)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=legend_size)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

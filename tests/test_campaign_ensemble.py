@@ -130,3 +130,31 @@ def test_least_squares_optimum_of_two_surfaces():
     # One target only: the level set X1 = 0.5 of y1, of which (0.5, 0) is nearest the centre.
     one = least_squares_optimum(models[:1], [11.0], [1.0])
     assert one["point"] == pytest.approx([0.5, 0.0], abs=1e-3)
+
+
+def test_targets_from_the_peaks_file_a_curve_and_max_force(tmp_path):
+    from tomatodem.campaign.targets import DEFAULT_FORCE_U_N, DEFAULT_TIME_U_S, load_targets
+    from tomatodem.errors import CaseError
+
+    from tomatodem import REFERENCE_DIR
+
+    peaks = load_targets(REFERENCE_DIR / "measured" / "fig9_physical_peaks.csv", 2e-3)
+    assert [(t.feature, t.measured, t.u) for t in peaks] == [
+        ("first_peak_force_N", 20.8, DEFAULT_FORCE_U_N), ("first_peak_time_s", 2.63, DEFAULT_TIME_U_S),
+        ("max_force_N", 28.9, DEFAULT_FORCE_U_N), ("max_force_time_s", 3.93, DEFAULT_TIME_U_S)]
+    own = tmp_path / "peaks.csv"
+    own.write_text("peak,force_N,time_s,force_u_N,time_u_s\nsecond,30,4,2.5,0.2\nfirst,20,2.5,1.5,0.05\n")
+    assert {t.feature: t.u for t in load_targets(own, 2e-3)} == {
+        "first_peak_force_N": 1.5, "first_peak_time_s": 0.05, "max_force_N": 2.5, "max_force_time_s": 0.2}
+    # A curve with a first peak of 10 N at 1 s and its largest, 20 N, at 3 s (triangles on a 2 mm/s test).
+    t = np.linspace(0, 4, 801)
+    f = np.interp(t, [0, 1, 1.5, 3, 4], [0, 10, 5, 20, 0])
+    curve = tmp_path / "curve.csv"
+    pd.DataFrame({"time_s": t, "force_N": f}).to_csv(curve, index=False)
+    got = {x.feature: x.measured for x in load_targets(curve, 2e-3)}
+    assert got["first_peak_force_N"] == pytest.approx(10, rel=0.02) and got["first_peak_time_s"] == pytest.approx(1, abs=0.02)
+    assert got["max_force_N"] == pytest.approx(20, rel=0.02) and got["max_force_time_s"] == pytest.approx(3, abs=0.02)
+    (one,) = load_targets("max-force", 2e-3)
+    assert (one.feature, one.measured) == ("max_force_N", 28.9)
+    with pytest.raises(CaseError, match="targets"):
+        load_targets(tmp_path / "missing.csv", 2e-3)

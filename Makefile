@@ -38,7 +38,7 @@ test: setup
 	$(PY) -m pytest -q -n 2 --dist loadfile tests
 
 calibrate: setup
-	$(VENV)/bin/tomatodem calibrate --case paper-enhanced --solver liggghts --fidelity quick --jobs $(JOBS) --targets reference/measured/fig9_physical_peaks.csv
+	$(VENV)/bin/tomatodem calibrate --case paper-enhanced --solver liggghts --fidelity quick --jobs $(JOBS) --targets fig9
 
 bench: setup
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done

@@ -142,6 +142,7 @@ def test_targets_from_the_peaks_file_a_curve_and_max_force(tmp_path):
     assert [(t.feature, t.measured, t.u) for t in peaks] == [
         ("first_peak_force_N", 20.8, DEFAULT_FORCE_U_N), ("first_peak_time_s", 2.63, DEFAULT_TIME_U_S),
         ("max_force_N", 28.9, DEFAULT_FORCE_U_N), ("max_force_time_s", 3.93, DEFAULT_TIME_U_S)]
+    assert load_targets("fig9", 2e-3) == peaks
     own = tmp_path / "peaks.csv"
     own.write_text("peak,force_N,time_s,force_u_N,time_u_s\nsecond,30,4,2.5,0.2\nfirst,20,2.5,1.5,0.05\n")
     assert {t.feature: t.u for t in load_targets(own, 2e-3)} == {

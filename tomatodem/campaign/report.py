@@ -75,7 +75,8 @@ def _targets_section(summary: dict) -> list[str]:
     return [
         "## Targets, objective and ensembles",
         "",
-        f"Targets (`{Path(cfg['targets']).name}`), each with its standard uncertainty u:",
+        f"Targets (`{'reference/measured/fig9_physical_peaks.csv' if cfg['targets'] == 'fig9' else Path(cfg['targets']).name}`), "
+        "each with its standard uncertainty u:",
         "",
         "| feature | measured | u |",
         "|---|---|---|",

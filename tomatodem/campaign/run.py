@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .. import REFERENCE_DIR, reference, stiffness
+from .. import reference, stiffness
 from ..case import load_case
 from ..case.factors import ALL_FACTORS, EXTRA_FACTORS, FACTORS, factor, with_factor_values
 from ..doe.anova import analyse_screen
@@ -55,9 +55,7 @@ from ..simulate import ensemble as on_packings
 from ..simulate import simulate
 from . import ensemble, steps
 from .steps import code_name
-from .targets import FEATURES, load_targets
-
-FIG9_PEAKS = REFERENCE_DIR / "measured" / "fig9_physical_peaks.csv"
+from .targets import FEATURES, FIG9, load_targets
 
 PROBE_FRACTION = 20
 # Re-centring: factors on Table 1's stiffnesses it may try, and the fraction of the target below
@@ -73,7 +71,7 @@ class CampaignConfig:
     solver: str = "liggghts"
     fidelity: str = "quick"
     target_N: float = field(default_factory=lambda: float(reference.value("test.measured_shear_force")))
-    targets: str = str(FIG9_PEAKS)   # "max-force" (the paper's number) or a peaks / curve CSV (campaign.targets)
+    targets: str = FIG9   # the Fig. 9 peaks; "max-force" (the paper's number) or a peaks / curve CSV (campaign.targets)
     factors: list[str] = field(default_factory=lambda: list(FACTORS) + list(EXTRA_FACTORS))
     packings: int = 3             # packings (seeds) per design point, the same at every point
     validation_packings: int = 5  # held-out seeds after every seed the campaign ran

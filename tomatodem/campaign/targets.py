@@ -1,5 +1,6 @@
 """What a campaign calibrates to: the measured test as named targets, each with an uncertainty.
 
+- ``fig9`` (the default): the paper's measured peaks, ``reference/measured/fig9_physical_peaks.csv``;
 - ``max-force``: the paper's single number, the measured shear force (28.9 N), as feature
   ``max_force_N``: the paper's workflow, the baseline of the report;
 - a peaks CSV (``reference/measured/fig9_physical_peaks.csv``, docs/diagnosis.md): the first and
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .. import reference
+from .. import REFERENCE_DIR, reference
 from ..diagnosis.measured import PEAK_FEATURES, load_measured
 from ..diagnosis.targets import curve_features
 from ..errors import CaseError
@@ -30,6 +31,8 @@ from ..errors import CaseError
 DEFAULT_FORCE_U_N = 1.0
 DEFAULT_TIME_U_S = 0.1
 MAX_FORCE = "max-force"
+FIG9 = "fig9"
+FIG9_PEAKS = REFERENCE_DIR / "measured" / "fig9_physical_peaks.csv"
 # The features a campaign measures at every run (the Fig. 9 numbers), in report order.
 FEATURES = ("first_peak_force_N", "first_peak_time_s", "max_force_N", "max_force_time_s")
 
@@ -56,15 +59,15 @@ def _uncertainty(df: pd.DataFrame, column: str, row: int, default: float, source
 
 
 def load_targets(spec: str | Path, speed_m_s: float) -> list[Target]:
-    """The targets of ``spec``: ``max-force`` or a path to a peaks or curve CSV (module docstring)."""
+    """The targets of ``spec``: ``fig9``, ``max-force`` or a path to a peaks or curve CSV (module docstring)."""
     if str(spec) == MAX_FORCE:
         return [Target("max_force_N", float(reference.value("test.measured_shear_force")), DEFAULT_FORCE_U_N)]
-    path = Path(spec)
+    path = FIG9_PEAKS if str(spec) == FIG9 else Path(spec)
     try:
         measured = load_measured(path, speed_m_s)
     except CaseError as exc:
-        raise CaseError("targets", f"{exc.message} (expected {MAX_FORCE} or a peaks or "
-                                   "curve CSV)") from None
+        raise CaseError("targets", f"{exc.message} (expected {FIG9}, {MAX_FORCE} or a "
+                                   "peaks or curve CSV)") from None
     if measured.kind == "peaks":
         df = pd.read_csv(path)
         out = []

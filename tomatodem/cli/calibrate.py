@@ -5,8 +5,8 @@ from pathlib import Path
 
 import click
 
-from ..campaign.run import FIG9_PEAKS, Campaign, CampaignConfig
-from ..campaign.targets import FEATURES, MAX_FORCE
+from ..campaign.run import Campaign, CampaignConfig
+from ..campaign.targets import FEATURES, FIG9, MAX_FORCE
 from ..case.factors import ALL_FACTORS
 from ..errors import CaseError
 from ..simulate import default_store
@@ -42,10 +42,10 @@ def result_document(summary: dict) -> dict:
 @click.option("--solver", type=click.Choice(SOLVERS), default="liggghts", show_default=True)
 @click.option("--fidelity", type=click.Choice(["quick", "paper"]), default="quick", show_default=True)
 @click.option("--jobs", type=click.IntRange(1, 1024), default=None, help="Solver runs at a time (default: cores).")
-@click.option("--targets", "targets", default=None,
+@click.option("--targets", "targets", default=FIG9, show_default=True,
               help=f"What to calibrate to: a peaks CSV (first and second peak, force and time; optional force_u_N, "
-                   f"time_u_s columns), a curve CSV, or {MAX_FORCE} (the paper's single number). "
-                   "Default: the Fig. 9 physical peaks.")
+                   f"time_u_s columns), a curve CSV, {FIG9} (the paper's measured peaks, "
+                   f"reference/measured/fig9_physical_peaks.csv) or {MAX_FORCE} (the paper's single number).")
 @click.option("--target", type=float, default=None, help=f"With --targets {MAX_FORCE}: a target force (N) instead "
                                                          "of the paper's 28.9 N.")
 @click.option("--packings", type=click.IntRange(1, 1000), default=3, show_default=True,
@@ -76,7 +76,6 @@ def calibrate(case_name, traditional_case, solver, fidelity, jobs, targets, targ
               validation_length_m, factors, screen_runs, baseline, store, folder, scheduler, cluster, allow_failed, no_recentre, no_progress,
               as_json):
     """Re-centre -> screen -> steepest descent -> response surfaces -> optimum -> held-out validation -> report."""
-    targets = targets or str(FIG9_PEAKS)
     if target is not None and targets != MAX_FORCE:
         raise CaseError("target", f"a single target force goes with --targets {MAX_FORCE}")
     config = CampaignConfig(case=case_name, traditional_case=traditional_case, solver=solver, fidelity=fidelity,

@@ -196,6 +196,8 @@ def write_report(folder: Path, summary: dict) -> Path:
         *[f"- `{eq}` (coded); R² = {_fmt(surface['statistics'][f]['r2'])}, pure error "
           f"{_fmt(surface['statistics'][f]['pure_error_ss'])} on {surface['statistics'][f]['pure_error_df']} df; "
           f"{surface['lack_of_fit'][f]}" for f, eq in surface["equations"].items()],
+        *([f"- {', '.join(surface['constant'])}: the same at every run of the region, so no surface; left out of "
+           "the optimum (it does not depend on these factors here)."] if surface.get("constant") else []),
         "",
         md_table(pd.read_csv(folder / "surface_anova.csv")),
         "",

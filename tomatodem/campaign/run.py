@@ -505,34 +505,47 @@ class Campaign:
             cases = [self._case_at(row, codes, {"meta.seed": int(row["packing_seed"])}) for _, row in df.iterrows()]
             means, long = self._run_points(df, cases, [{"step": "surface", "run": int(r)} for r in df["std_order"]],
                                            "surface", own_seeds=True)
-        models, anovas, pure = {}, [], {}
+        models, anovas, pure, fitted, flat = {}, [], {}, [], []
         for t in self.targets_fitted:
             fit_df = long.dropna(subset=[t.feature])
+            y = fit_df[t.feature].to_numpy(float)
+            # A number the same at every run of the region (a time on the history's sampling grid can be)
+            # does not depend on the factors there: it cannot steer the optimum, and has no surface.
+            if y.size == 0 or np.ptp(y) == 0:
+                flat.append(t.feature)
+                continue
             model = fit_second_order(fit_df, t.feature, factors)
             models[t.feature] = model
+            fitted.append(t)
             anova = model.anova(error="pure_error")
             anova.insert(0, "response", t.feature)
             anovas.append(anova)
             st = model.statistics()
             pure[t.feature] = st["pure_error_ss"] / st["pure_error_df"] if st["pure_error_df"] else float("nan")
+        if not fitted:
+            raise CaseError("surface", f"no target varies over the surface region ({', '.join(flat)} the same at every "
+                                       "run): widen the factors' ranges or screen others")
+        if flat:
+            self.say(f"  {', '.join(flat)}: the same at every surface run; left out of the optimum (it does not "
+                     "depend on the factors in this region)")
         self.write_csv(pd.concat(anovas, ignore_index=True), "surface_anova.csv")
-        sigma = self.sigmas(self.targets_fitted, pure)
-        solution = least_squares_optimum(list(models.values()), [t.measured for t in self.targets_fitted], sigma)
+        sigma = self.sigmas(fitted, pure)
+        solution = least_squares_optimum(list(models.values()), [t.measured for t in fitted], sigma)
         point = solution["point"]
         bounds = list(zip(low, high))
         natural = bounded_to_natural(np.atleast_2d(point), bounds)[0]
         optimum = {n: float(v) for n, v in zip(factors, natural)}
         self.surface_models = models
         self.surface_sigma = sigma
-        for t in self.targets_fitted:
-            self._surface_plots(models[t.feature], factors, bounds, t.feature)
+        for feature, model in models.items():
+            self._surface_plots(model, factors, bounds, feature)
         self.say(f"[4/5] optimum (least objective over the region, J = {solution['objective']:.3g}): "
                  + ", ".join(f"{n} = {v:.4g}" for n, v in optimum.items()))
         return {"factors": factors, "bounds": dict(zip(factors, bounds)),
                 "equations": {f: m.equation() for f, m in models.items()},
                 "coefficients": {f: m.coefficients for f, m in models.items()},
                 "statistics": {f: m.statistics() for f, m in models.items()},
-                "lack_of_fit": {f: m.lack_of_fit_note() for f, m in models.items()},
+                "lack_of_fit": {f: m.lack_of_fit_note() for f, m in models.items()}, "constant": flat,
                 "solution": {k: v for k, v in solution.items() if k != "point"},
                 "optimum_coded": [float(x) for x in point], "optimum": optimum,
                 "as_given": {n: self._as_given(n) for n in factors},

@@ -44,7 +44,6 @@ from .. import reference, stiffness
 from ..case import load_case
 from ..case.factors import ALL_FACTORS, EXTRA_FACTORS, FACTORS, factor, with_factor_values
 from ..doe.anova import analyse_screen
-from ..doe.ascent import ascent_path
 from ..doe.levels import bounded_to_natural, natural_column_name
 from ..doe.plots import half_normal_plot
 from ..errors import CaseError

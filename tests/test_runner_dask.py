@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from tomatodem.runner import RunStore, run_all
+from tomatodem.runner.dask_backend import local_cluster
 
 from test_runner_deck import needs_liggghts, settle_features, settle_request
 
@@ -18,8 +19,7 @@ pytestmark = needs_liggghts
 
 @pytest.fixture(scope="module")
 def cluster():
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0") as c:
+    with local_cluster(2) as c:
         yield c
 
 
@@ -94,7 +94,7 @@ def test_a_lost_worker_fails_the_run_with_its_reason_and_the_next_batch_reruns_i
     doomed = type(req)(req.files, req.template, WorkerKiller())
     assert doomed.run_id == req.run_id
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
-            distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as c:
+            local_cluster(1) as c:
         [lost] = run_all(tmp_path / "store", [doomed], backend="dask", scheduler=c, progress=False, allow_failed=True)
         assert lost.status == "failed" and lost.failure == "worker" and "KilledWorker" in lost.reason
         [redone] = run_all(tmp_path / "store", [req], backend="dask", scheduler=c, progress=False)

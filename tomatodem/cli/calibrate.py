@@ -9,8 +9,10 @@ from ..campaign.run import Campaign, CampaignConfig
 from ..campaign.targets import FEATURES, FIG9, MAX_FORCE
 from ..case.factors import ALL_FACTORS
 from ..errors import CaseError
+from ..runner.clusters import open_cluster
 from ..simulate import default_store
 from ..solvers import SOLVERS
+from ._cluster import batch_options, cluster_options, dry_run
 from ._output import emit, json_option
 
 
@@ -64,34 +66,39 @@ def result_document(summary: dict) -> dict:
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None)
 @click.option("--folder", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Campaign folder (default: campaigns/<case>-<solver>-<fidelity>).")
-@click.option("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT.")
-@click.option("--cluster", type=click.Choice(["local"]), default=None, help="Start a Dask LocalCluster.")
 @click.option("--allow-failed", is_flag=True, help="Drop failed runs from the fits instead of stopping.")
 @click.option("--no-recentre", is_flag=True,
               help="Screen around the case's values as given (the paper's workflow), without step 0's common "
                    "bond-stiffness multiplier.")
 @click.option("--no-progress", is_flag=True)
+@cluster_options
 @json_option
 def calibrate(case_name, traditional_case, solver, fidelity, jobs, targets, target, packings, validation_packings,
-              validation_length_m, factors, screen_runs, baseline, store, folder, scheduler, cluster, allow_failed, no_recentre, no_progress,
-              as_json):
+              validation_length_m, factors, screen_runs, baseline, store, folder, runner, allow_failed, no_recentre,
+              no_progress, as_json):
     """Re-centre -> screen -> steepest descent -> response surfaces -> optimum -> held-out validation -> report."""
     if target is not None and targets != MAX_FORCE:
         raise CaseError("target", f"a single target force goes with --targets {MAX_FORCE}")
-    config = CampaignConfig(case=case_name, traditional_case=traditional_case, solver=solver, fidelity=fidelity,
-                            jobs=jobs, backend="dask" if (scheduler or cluster) else "local", scheduler=scheduler,
-                            allow_failed=allow_failed, recentre=not no_recentre, targets=targets, packings=packings,
-                            validation_packings=validation_packings, validation_segment_length_m=validation_length_m,
-                            screen_runs=screen_runs, baseline=str(baseline) if baseline else None)
-    if target is not None:
-        config.target_N = target
-    chosen = _factor_list(factors)
-    if chosen:
-        config.factors = chosen
-    folder = folder or Path("campaigns") / f"{Path(case_name).stem}-{solver}-{fidelity}"
-    campaign = Campaign(config, store=store or default_store(), folder=folder, progress=not no_progress)
-    campaign.announce_estimate()
-    summary = campaign.run()
+    if dry_run(runner):
+        return
+    options = batch_options(runner)
+    with open_cluster(runner["cluster"], jobs, options, runner["dashboard"]) as address:
+        scheduler = runner["scheduler"] or address
+        config = CampaignConfig(case=case_name, traditional_case=traditional_case, solver=solver, fidelity=fidelity,
+                                jobs=jobs, backend="dask" if scheduler else "local", scheduler=scheduler,
+                                allow_failed=allow_failed, recentre=not no_recentre, targets=targets, packings=packings,
+                                validation_packings=validation_packings,
+                                validation_segment_length_m=validation_length_m, screen_runs=screen_runs,
+                                baseline=str(baseline) if baseline else None)
+        if target is not None:
+            config.target_N = target
+        chosen = _factor_list(factors)
+        if chosen:
+            config.factors = chosen
+        folder = folder or Path("campaigns") / f"{Path(case_name).stem}-{solver}-{fidelity}"
+        campaign = Campaign(config, store=store or default_store(), folder=folder, progress=not no_progress)
+        campaign.announce_estimate()
+        summary = campaign.run()
     val = summary["validation"]
     emit(result_document(summary), as_json,
          text=("optimum: " + ", ".join(f"{k} = {v:.4g}" for k, v in summary["confirmation"]["optimum"].items())

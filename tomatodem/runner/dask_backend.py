@@ -2,8 +2,12 @@
 files back as bytes, so workers need no filesystem shared with the store.
 
 ``scheduler`` may be an address ("tcp://host:8786"), a ``distributed.Client``, a cluster object
-(e.g. ``LocalCluster``), or None for a LocalCluster of ``jobs`` single-threaded worker processes.
-The workers need tomatodem and the solvers installed; the profile object is pickled to them.
+(``local_cluster(...)``, a dask-jobqueue cluster from ``runner.clusters``), or None for
+``local_cluster(jobs)``. The workers need tomatodem and the solvers installed; the profile
+object is pickled to them.
+
+The file names a worker sends back pass the store's own name check before anything is written:
+a worker is another machine, and its answer must not write outside the run's folder.
 """
 
 from __future__ import annotations
@@ -14,7 +18,9 @@ import time
 import uuid
 from pathlib import Path
 
+from ..errors import CaseError
 from .local import run_deck
+from .request import MARKER_NAME, _check_name
 
 _SLOTS_REFRESH_S = 5.0
 _CANCEL_POLL_S = 1.0
@@ -56,14 +62,31 @@ def _execute_remote(files, profile, timeout_s, threads, cancel_name):
         shutil.rmtree(directory, ignore_errors=True)
 
 
+def local_cluster(jobs: int, dashboard: str | None = None):
+    """A LocalCluster of ``jobs`` single-threaded worker processes, listening on 127.0.0.1 only.
+
+    ``dashboard``: None (the default) starts no dashboard; "127.0.0.1:8787" serves it on this
+    machine only, ":8787" on every interface (anyone who reaches the port sees the runs).
+    """
+    from distributed import LocalCluster
+
+    return LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
+                        dashboard_address=dashboard)
+
+
+def _failed(error: str) -> dict:
+    now = time.time()
+    return {"ended": "worker", "exit_code": None, "attempts": 0, "started_at": now,
+            "finished_at": now, "wall_s": 0.0, "log_tail": "", "error": error}
+
+
 class DaskExecutor:
     def __init__(self, scheduler, jobs: int):
-        from distributed import Client, LocalCluster
+        from distributed import Client
 
         self._owned = []
         if scheduler is None:
-            cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0")
+            cluster = local_cluster(jobs)
             self._owned.append(cluster)
             scheduler = cluster
         if isinstance(scheduler, Client):
@@ -97,10 +120,12 @@ class DaskExecutor:
         try:
             marker, files = handle.result()
         except Exception as exc:
-            now = time.time()
-            return {"ended": "worker", "exit_code": None, "attempts": 0, "started_at": now,
-                    "finished_at": now, "wall_s": 0.0, "log_tail": "",
-                    "error": f"dask: {type(exc).__name__}: {exc}"}
+            return _failed(f"dask: {type(exc).__name__}: {exc}")
+        try:
+            for name in files:
+                _check_name(name, reserved=(MARKER_NAME,))
+        except CaseError as exc:  # nothing written: the run fails with the worker's bad name
+            return _failed(f"the worker sent a bad file name: {exc}")
         for name, data in files.items():
             path = Path(workdir) / name
             path.parent.mkdir(parents=True, exist_ok=True)

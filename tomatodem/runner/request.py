@@ -30,11 +30,16 @@ OUTPUT_NAME = "solver.out"           # the solver's stdout and stderr
 RESERVED_NAMES = (MARKER_NAME, OUTPUT_NAME)
 
 
-def _check_name(name: str) -> str:
-    p = PurePosixPath(name)
-    if not name or p.is_absolute() or ".." in p.parts or "\\" in name or str(p) != name:
+def _check_name(name: str, reserved=RESERVED_NAMES) -> str:
+    """``name`` if it is a plain relative path inside a run folder and not one of ``reserved``.
+
+    Deck files are checked against every name the runner writes; the files a Dask worker sends
+    back may hold the solver output the worker's runner wrote, but never the marker.
+    """
+    p = PurePosixPath(name) if isinstance(name, str) else None
+    if p is None or not name or p.is_absolute() or ".." in p.parts or "\\" in name or "\0" in name or str(p) != name:
         raise CaseError("files", f"deck file names must be plain relative paths inside the run folder, got {name!r}")
-    if name in RESERVED_NAMES:
+    if name in reserved:
         raise CaseError("files", f"{name!r} is reserved for the runner's own records")
     return name
 

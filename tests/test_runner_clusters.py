@@ -98,10 +98,12 @@ def test_runs_through_a_batch_cluster_with_locally_started_jobs_are_each_done_on
     options = load_options(kind="slurm", cores=1, memory="1GB", jobs=2)
     with batch_cluster(options, job_cls=LocalJob) as cluster:
         cluster.scale(jobs=options.jobs)
+        with distributed.Client(cluster.scheduler_address) as client:
+            # Batch workers start in their own time (here: two Python processes on a busy machine).
+            client.wait_for_workers(2, timeout=300)
+            worker_pids = set(client.run(os.getpid).values())
         results = run_all(store, requests + requests[:1], backend="dask", scheduler=cluster.scheduler_address,
                           features=settle_features, progress=False)
-        with distributed.Client(cluster.scheduler_address) as client:
-            worker_pids = set(client.run(os.getpid).values())
         again = run_all(store, requests, backend="dask", scheduler=cluster.scheduler_address,
                         features=settle_features, progress=False)
     assert [r.status for r in results] == ["done"] * 5 and not any(r.from_store for r in results[:4])

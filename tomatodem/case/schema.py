@@ -111,5 +111,14 @@ SCHEMA: dict[str, dict] = {
     },
 }
 
+# Sections a case may leave out; a missing one (or field) takes these values.
+OPTIONAL_SCHEMA: dict[str, dict] = {
+    "output": {
+        "frames": Num(0, 10000, "", "particle frames the solver writes during the run, evenly over the stroke, "
+                      "for ParaView (tomatodem shear --vtk) and the cut pictures; 0 = none", integer=True),
+    },
+}
+OPTIONAL_DEFAULTS = {"output": {"frames": 0}}
+
 # Each effect is a named table of its own parameters: the catalog is tomatodem.effects.EFFECTS
 # (imported by the validator, so this module stays free of an import cycle).

@@ -9,7 +9,7 @@ from __future__ import annotations
 from ..effects import EFFECTS
 from ..errors import CaseError
 from ..rig import MIN_ARC_SEGMENT_M, corner_turn_rad
-from .schema import BOND_TYPE_FIELDS, LAYER_FIELDS, LAYER_ORDER, MODEL_LAYERS, SCHEMA
+from .schema import BOND_TYPE_FIELDS, LAYER_FIELDS, LAYER_ORDER, MODEL_LAYERS, OPTIONAL_DEFAULTS, OPTIONAL_SCHEMA, SCHEMA
 
 # Far below the particles (0.375 mm and up) a finer rounding is a sharp edge anyway. (LIGGGHTS
 # aborted on 30 degree edges filleted at 2, 10 and 20 um: their arcs' segments were under 9 um,
@@ -117,7 +117,7 @@ def _effects(doc) -> dict:
 def validate(doc: dict) -> dict:
     """The canonical case: sections in schema order, layers inside-out, all numbers floats."""
     doc = _table("case", doc)
-    known = set(SCHEMA) | {"layers", "effects"}
+    known = set(SCHEMA) | set(OPTIONAL_SCHEMA) | {"layers", "effects"}
     for key in doc:
         if key not in known:
             raise CaseError(key, f"unknown section; allowed: {', '.join(sorted(known))}")
@@ -141,6 +141,9 @@ def validate(doc: dict) -> dict:
             raise CaseError(section, "missing section")
         out[section] = _fields(section, SCHEMA[section], doc[section])
     out["effects"] = _effects(doc.get("effects", {}))
+    for section, spec in OPTIONAL_SCHEMA.items():
+        given = _table(section, doc.get(section, {}))
+        out[section] = _fields(section, spec, {**OPTIONAL_DEFAULTS[section], **given})
     _cross_checks(out)
     return out
 

@@ -4,7 +4,7 @@ import click
 
 from ..case import builtin_names, load_case
 from ..case.factors import ALL_FACTORS
-from ..case.schema import BOND_TYPE_FIELDS, LAYER_FIELDS, SCHEMA
+from ..case.schema import BOND_TYPE_FIELDS, LAYER_FIELDS, OPTIONAL_SCHEMA, SCHEMA
 from ..effects import EFFECTS
 from ._output import emit, json_option
 
@@ -56,7 +56,7 @@ def _rows(prefix, spec):
 @json_option
 def schema(as_json):
     """Every case field with its unit, allowed range and meaning."""
-    rows = list(_rows("", SCHEMA))
+    rows = list(_rows("", {**SCHEMA, **OPTIONAL_SCHEMA}))
     rows += list(_rows("layers.<layer>.", LAYER_FIELDS))
     rows += list(_rows("bonds.<type>.", BOND_TYPE_FIELDS))
     for name, spec in EFFECTS.items():

@@ -6,9 +6,12 @@ import click
 
 from ..case import load_case
 from ..curves import plot_force_curves
+from ..errors import CaseError
+from ..frames import read_frames
 from ..history import save_csv
 from ..simulate import default_store, full_length, simulate
 from ..solvers import SOLVERS
+from ..vtk_series import write_series
 from ._output import emit, json_option
 
 
@@ -20,13 +23,21 @@ from ._output import emit, json_option
 @click.option("--full-length", "whole", is_flag=True, help="The whole stem (paper fidelity) instead of the case's preset.")
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run store (default: $TOMATODEM_STORE or ./runs).")
+@click.option("--frames", type=click.IntRange(0, 10000), default=None,
+              help="Particle frames the solver writes during the run (sets output.frames; 0 = none).")
+@click.option("--vtk", "vtk_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write the run's frames as a ParaView time series (run.pvd) into this folder.")
 @click.option("--no-progress", is_flag=True)
 @json_option
-def shear(solver, case_name, out, whole, store, no_progress, as_json):
+def shear(solver, case_name, out, whole, store, frames, vtk_dir, no_progress, as_json):
     """Run the shear test of CASE on SOLVER; print the curve's features."""
     case = load_case(case_name)
     if whole:
         case = full_length(case)
+    if frames is not None:
+        case = case.with_values({"output.frames": frames})
+    if vtk_dir is not None and not case.output.frames:
+        raise CaseError("output.frames", "--vtk needs frames: pass --frames N (N >= 1) or set output.frames")
     out = out or Path(f"shear-{case.meta.name}-{solver}")
     (outcome,) = simulate([case], solver, store=store or default_store(), labels=[{"command": "shear"}], jobs=1,
                           progress=not no_progress)
@@ -35,14 +46,16 @@ def shear(solver, case_name, out, whole, store, no_progress, as_json):
     save_csv(history, out / "history.csv")
     plot_force_curves({f"{case.meta.name} ({solver})": history.table}, out / "force.png",
                       title=f"Blade shear test, {len(specimen.radii)} particles")
+    pvd = None if vtk_dir is None else write_series(read_frames(result.folder), vtk_dir)
     feats = result.features
     report = {"case": case.meta.name, "description": case.meta.description, "solver": solver, "run_id": result.run_id, "from_store": result.from_store,
               "run_folder": str(result.folder), "history_csv": str(out / "history.csv"),
               "plot_png": str(out / "force.png"), "particles": len(specimen.radii), "bonds": len(specimen.bonds),
-              "features": feats}
+              "features": feats, "pvd": None if pvd is None else str(pvd)}
     text = "\n".join([f"{case.meta.name}: {case.meta.description}",
                       f"run {result.run_id[:12]} ({'from the store' if result.from_store else 'ran'}), "
                       f"{len(specimen.radii)} particles, {len(specimen.bonds)} bonds"]
                      + [f"  {k:<28} {v:.6g}" if isinstance(v, float) else f"  {k:<28} {v}" for k, v in feats.items()]
-                     + [f"curve: {out / 'history.csv'}, {out / 'force.png'}"])
+                     + [f"curve: {out / 'history.csv'}, {out / 'force.png'}"]
+                     + ([] if pvd is None else [f"ParaView: {pvd}"]))
     emit(report, as_json, text=text)

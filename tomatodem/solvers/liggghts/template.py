@@ -19,6 +19,7 @@ from ...contact_law import pair_stiffness, youngs_modulus
 from ...rig import BOX_MARGIN_M, build_rig, write_stl
 from ...timestep import time_step
 from ..render import num, num_column, render
+from ...frames import frame_every, write_frame_setup
 from .bondfile import write_bond_file
 
 HISTORY_FILE = "history.txt"
@@ -157,11 +158,13 @@ class LiggghtsTemplate:
             bond_point_middle=case.fidelity.liggghts_bond_point == "middle",
             container=container_planes(rig),
             output_every=rig.output_every, thermo_every=max(rig.n_steps // 20, 1), n_steps=rig.n_steps,
+            frame_every=frame_every(rig.n_steps, case.output.frames),
         )
         (directory / "deck.lmp").write_text(deck)
         files.append("deck.lmp")
         meta = hist.run_meta(case, specimen, step, rig)
         meta.update(solver=self.solver, bonded=bonded)
+        files += write_frame_setup(directory, case, rig, meta)
         files.append(hist.write_meta(directory, meta))
         return files
 

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from ... import history as hist
+from ...frames import frame_every, write_frame_setup
 from ...errors import CaseError
 from ...contact_law import FACET_RADIUS_FACTOR, stiffness, youngs_modulus
 from ...rig import build_rig, convex_pieces
@@ -119,11 +120,13 @@ class YadeTemplate:
             rolling={"coefficient": contact.stem_stem.rolling_friction,
                      "stiffness": rolling_stiffness(specimen, mat.density_kg_m3, step["dt_s"] / step["safety"])},
             friction_tan=contact.stem_stem.static_friction,
+            frame_every=frame_every(rig.n_steps, case.output.frames),
         )
         (directory / SCRIPT).write_text(script)
         meta = hist.run_meta(case, specimen, step, rig)
         meta.update(solver=self.solver, bonded=bonded)
-        return ["particles.npy", "bonds.npy", "blade.npy", "anvil.npy", SCRIPT, hist.write_meta(directory, meta)]
+        frames = write_frame_setup(directory, case, rig, meta)
+        return ["particles.npy", "bonds.npy", "blade.npy", "anvil.npy", SCRIPT, *frames, hist.write_meta(directory, meta)]
 
     def read(self, directory: Path) -> hist.History:
         meta, data = hist.read_samples(directory, HISTORY_FILE, delimiter=",")

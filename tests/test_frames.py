@@ -1,0 +1,152 @@
+"""Frames written by each solver during a run (output.frames), turned into a ParaView time series
+by `tomatodem shear --frames N --vtk DIR`, read back with VTK's own XML reader (Debian's
+python3-vtk9): frame count, particle counts, and bonds leaving the intact set for the broken set
+at the step the solver logged their break."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tomatodem.case import load_case
+from tomatodem.frames import frame_every, frame_steps
+from tomatodem.shear import PackingCache, shear_request
+
+from test_yade_shear import weak_case
+
+pytestmark = pytest.mark.solver
+
+ROOT = Path(__file__).resolve().parents[1]
+DEBIAN_PYTHON = Path("/usr/bin/python3.11")
+FRAMES = 5
+
+_READ_WITH_VTK = """
+import json, sys, xml.etree.ElementTree as ET, os, vtk
+from vtk.util.numpy_support import vtk_to_numpy
+pvd = sys.argv[1]
+out = []
+for ds in ET.parse(pvd).getroot().iter("DataSet"):
+    r = vtk.vtkXMLPolyDataReader(); r.SetFileName(os.path.join(os.path.dirname(pvd), ds.get("file"))); r.Update()
+    o = r.GetOutput()
+    arrays = {}
+    for data in (o.GetPointData(), o.GetCellData()):
+        for i in range(data.GetNumberOfArrays()):
+            arrays[data.GetArrayName(i)] = vtk_to_numpy(data.GetArray(i)).tolist()
+    out.append({"time": float(ds.get("timestep")), "part": ds.get("name"), "points": o.GetNumberOfPoints(),
+                "verts": o.GetNumberOfVerts(), "lines": o.GetNumberOfLines(), "polys": o.GetNumberOfPolys(),
+                "first_point": list(o.GetPoint(0)), "arrays": arrays})
+print(json.dumps(out))
+"""
+
+
+def tiny_case():
+    return weak_case().with_values({"fidelity.segment_length_m": 2e-3})
+
+
+@pytest.fixture(scope="module", params=["liggghts", "yade"])
+def series(request, tmp_path_factory):
+    solver = request.param
+    tmp = tmp_path_factory.mktemp(f"frames-{solver}")
+    (tmp / "case.toml").write_text(tiny_case().to_toml())
+    proc = subprocess.run([str(ROOT / ".venv" / "bin" / "tomatodem"), "shear", "--solver", solver, "--case", "case.toml",
+                           "--store", "store", "--frames", str(FRAMES), "--vtk", "vtk", "--no-progress", "--json"],
+                          cwd=tmp, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    got = json.loads(subprocess.run([DEBIAN_PYTHON, "-c", _READ_WITH_VTK, report["pvd"]], cwd=tmp,
+                                    capture_output=True, text=True, check=True).stdout)
+    folder = Path(report["run_folder"]) if Path(report["run_folder"]).is_absolute() else tmp / report["run_folder"]
+    return {"solver": solver, "report": report, "parts": got, "folder": folder, "tmp": tmp}
+
+
+def _by_part(parts, name):
+    return [p for p in parts if p["part"] == name]
+
+
+def test_the_series_has_the_frames_the_solver_wrote_with_every_particle(series):
+    meta = json.loads((series["folder"] / "run.json").read_text())
+    assert meta["frame_every"] == frame_every(meta["n_steps"], FRAMES)
+    steps = frame_steps(meta["n_steps"], meta["frame_every"])
+    assert FRAMES <= len(steps) <= FRAMES + 1
+    n = series["report"]["particles"]
+    particles = _by_part(series["parts"], "particles")
+    assert len(particles) == len(steps)
+    for name in ("particles", "bonds", "broken", "blade", "anvil"):
+        assert len(_by_part(series["parts"], name)) == len(steps)
+    times = [p["time"] for p in particles]
+    np.testing.assert_allclose(times, np.array(steps) * meta["dt_s"] * meta["blade_velocity_m_s"] / meta["test_speed_m_s"])
+    for p in particles:
+        assert p["points"] == n and p["verts"] == n
+        assert set(p["arrays"]) == {"radius_m", "layer", "velocity_m_s", "speed_m_s", "force_N", "id"}
+        assert p["arrays"]["id"] == list(range(1, n + 1))
+    for name in ("bonds", "broken"):
+        assert all(p["points"] == n for p in _by_part(series["parts"], name))
+    # The blade moves down with its velocity, the anvil stays.
+    blade = _by_part(series["parts"], "blade")
+    anvil = _by_part(series["parts"], "anvil")
+    drop = blade[0]["first_point"][2] - blade[-1]["first_point"][2]
+    assert drop == pytest.approx(steps[-1] * meta["dt_s"] * meta["blade_velocity_m_s"], rel=1e-9)
+    assert anvil[0]["first_point"] == anvil[-1]["first_point"] and anvil[0]["polys"] > 0
+
+
+def test_the_first_frame_is_the_specimen_as_packed(series):
+    case = load_case(series["tmp"] / "case.toml")
+    specimen = PackingCache(series["tmp"] / "store").specimen(case)
+    first = _by_part(series["parts"], "particles")[0]
+    np.testing.assert_allclose(first["arrays"]["radius_m"], specimen.radii)
+    np.testing.assert_array_equal(first["arrays"]["layer"], specimen.layer)
+    np.testing.assert_allclose(first["first_point"], specimen.positions[0], atol=1e-9)
+
+
+def test_bonds_leave_the_intact_set_for_the_broken_set_at_their_logged_step(series):
+    case = load_case(series["tmp"] / "case.toml")
+    specimen = PackingCache(series["tmp"] / "store").specimen(case)
+    bonds = np.asarray(specimen.bonds, np.int64)
+    index = {(int(a), int(b)): k for k, (a, b) in enumerate(bonds)}
+    # The solver's own break log, read here independently of tomatodem.frames.
+    log = pd.read_csv(series["folder"] / "breaks.csv")
+    pairs = log[["id1", "id2"]].to_numpy() - 1 if "id1" in log else log[["a", "b"]].to_numpy()
+    logged = {index[(min(a, b), max(a, b))]: int(s) for (a, b), s in zip(pairs, log["step"])}
+    assert len(logged) == len(log) > 0
+    meta = json.loads((series["folder"] / "run.json").read_text())
+    steps = frame_steps(meta["n_steps"], meta["frame_every"])
+    intact_parts, broken_parts = _by_part(series["parts"], "bonds"), _by_part(series["parts"], "broken")
+    assert intact_parts[0]["lines"] == len(bonds) and broken_parts[0]["lines"] == 0
+    moved = 0
+    for step, intact, broken in zip(steps, intact_parts, broken_parts):
+        expect_broken = {k for k, s in logged.items() if s <= step}
+        got_broken = set(broken["arrays"].get("bond", []))
+        assert got_broken == expect_broken
+        assert set(intact["arrays"].get("bond", [])) == set(range(len(bonds))) - expect_broken
+        assert intact["lines"] + broken["lines"] == len(bonds)
+        if got_broken:
+            when = dict(zip(broken["arrays"]["bond"], broken["arrays"]["break_step"]))
+            assert all(when[k] == logged[k] for k in got_broken)
+        moved = max(moved, len(got_broken))
+    assert moved > 0.1 * len(bonds)   # the weak stem does break in the stroke
+
+
+def test_a_run_with_frames_is_another_run_than_one_without(series, tmp_path):
+    case = load_case(series["tmp"] / "case.toml")
+    specimen = PackingCache(series["tmp"] / "store").specimen(case)
+    with_frames = shear_request(case, series["solver"], specimen)
+    without = shear_request(case.with_values({"output.frames": 0}), series["solver"], specimen)
+    assert with_frames.run_id == series["report"]["run_id"]
+    assert without.run_id != with_frames.run_id
+    assert not any(name.startswith("rig") for name in without.files)
+
+
+def test_vtk_without_frames_is_refused_with_exit_2(tmp_path):
+    (tmp_path / "case.toml").write_text(tiny_case().to_toml())
+    proc = subprocess.run([str(ROOT / ".venv" / "bin" / "tomatodem"), "shear", "--solver", "liggghts", "--case",
+                           "case.toml", "--store", "store", "--vtk", "vtk"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2 and "output.frames" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "vtk").exists() and not (tmp_path / "store").exists()

@@ -134,13 +134,13 @@ def test_bonds_leave_the_intact_set_for_the_broken_set_at_their_logged_step(seri
 
 
 def test_a_run_with_frames_is_another_run_than_one_without(series, tmp_path):
-    case = load_case(series["tmp"] / "case.toml")
+    case = load_case(series["tmp"] / "case.toml").with_values({"output.frames": FRAMES})
     specimen = PackingCache(series["tmp"] / "store").specimen(case)
     with_frames = shear_request(case, series["solver"], specimen)
     without = shear_request(case.with_values({"output.frames": 0}), series["solver"], specimen)
     assert with_frames.run_id == series["report"]["run_id"]
     assert without.run_id != with_frames.run_id
-    assert not any(name.startswith("rig") for name in without.files)
+    assert "frames.npz" in with_frames.files and "frames.npz" not in without.files
 
 
 def test_vtk_without_frames_is_refused_with_exit_2(tmp_path):
@@ -150,3 +150,40 @@ def test_vtk_without_frames_is_refused_with_exit_2(tmp_path):
                           text=True, timeout=120)
     assert proc.returncode == 2 and "output.frames" in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "vtk").exists() and not (tmp_path / "store").exists()
+
+
+def _raw_frame(folder: Path, step: int) -> np.ndarray:
+    """A frame file as the solver wrote it, rows sorted by id (read without tomatodem.frames)."""
+    dump = folder / f"frame.{step}.dump"
+    if dump.exists():
+        lines = dump.read_text().splitlines()
+        head = next(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS"))
+        data = np.loadtxt(lines[head + 1:], ndmin=2)
+    else:
+        data = np.loadtxt(folder / f"frame.{step}.csv", delimiter=",", skiprows=1, ndmin=2)
+    return data[np.argsort(data[:, 0])]
+
+
+def test_cut_pictures_come_from_the_stored_run_and_are_the_same_from_a_copy(series, tmp_path):
+    import shutil
+
+    from tomatodem.cut_pictures import cut_pictures
+
+    feats = series["report"]["features"]
+    times = [feats["first_peak_time_s"], feats["max_force_time_s"]]
+    a = cut_pictures(series["folder"], times, tmp_path / "a.png")
+    copy = shutil.copytree(series["folder"], tmp_path / "copied-run")
+    b = cut_pictures(copy, times, tmp_path / "b.png")
+    assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
+    assert a["pictures"] == b["pictures"] and len(a["pictures"]) == 2
+    meta = json.loads((series["folder"] / "run.json").read_text())
+    steps = np.array(frame_steps(meta["n_steps"], meta["frame_every"]))
+    t_of = steps * meta["dt_s"] * meta["blade_velocity_m_s"] / meta["test_speed_m_s"]
+    with np.load(series["folder"] / "frames.npz") as setup:
+        radii, half = setup["radii"], np.abs(setup["blade"][..., 0]).max()
+    for t, pic in zip(times, a["pictures"]):
+        step = int(steps[np.argmin(np.abs(t_of - t))])
+        assert pic["step"] == step
+        raw = _raw_frame(series["folder"], step)
+        assert pic["particles"] == int((np.abs(raw[:, 1]) <= half + radii).sum()) > 0
+    assert a["pictures"][1]["broken_bonds"] >= a["pictures"][0]["broken_bonds"]

@@ -90,9 +90,12 @@ def test_dry_run_prints_the_script_and_exits_without_submitting(tmp_path):
 
 
 @needs_liggghts
-def test_runs_through_a_batch_cluster_with_locally_started_jobs_are_each_done_once(tmp_path):
+def test_runs_through_a_batch_cluster_with_locally_started_jobs_are_each_done_once(tmp_path, monkeypatch):
     from dask_jobqueue.local import LocalJob
 
+    # The job's worker is a fresh interpreter: it must import this test deck's profile as a
+    # cluster node imports tomatodem's (LocalCluster's workers inherit pytest's sys.path instead).
+    monkeypatch.setenv("PYTHONPATH", str(Path(__file__).resolve().parent))
     store = RunStore(tmp_path / "store")
     requests = [settle_request(steps=1500 + 100 * i, label={"i": i}) for i in range(4)]
     options = load_options(kind="slurm", cores=1, memory="1GB", jobs=2)

@@ -3,9 +3,10 @@ in one solver-neutral form.
 
 Both decks write the same columns every ``frame_every`` steps from step 0 on: LIGGGHTS a
 ``dump custom`` (frame.<step>.dump), YADE a Python pass in its script (frame.<step>.csv), ids
-1-based as in the specimen's atom numbering. The deck folder also holds ``rig.npz`` (the blade
-and anvil triangles at t = 0) and run.json ``frame_every``, so a stored run folder and its
-specimen are all it takes to draw any frame again: nothing is re-simulated.
+1-based as in the specimen's atom numbering. The deck folder also holds ``frames.npz`` (the
+blade and anvil triangles at t = 0, the particles' radii and layers, the bonds in specimen
+order) and run.json ``frame_every``, so a stored run folder is all it takes to draw any frame
+again: nothing is re-simulated, no specimen is looked up.
 
 Which bonds are intact at a frame comes from the run's break log: a bond is broken at a frame
 from the step it was logged at on.
@@ -23,7 +24,7 @@ import numpy as np
 
 from .history import META_FILE, read_breaks
 
-RIG_FILE = "rig.npz"
+SETUP_FILE = "frames.npz"
 BREAKS_FILE = "breaks.csv"
 COLUMNS = ("id", "x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz")
 _FRAME_NAME = re.compile(r"frame\.([0-9]+)\.(dump|csv)")
@@ -41,16 +42,19 @@ def frame_steps(n_steps: int, every: int) -> list[int]:
     return list(range(0, n_steps + 1, every)) if every else []
 
 
-def write_frame_setup(directory: Path, case, rig, meta: dict) -> list[str]:
-    """For a case with frames: write rig.npz and put ``frame_every`` into ``meta`` (the caller
-    writes run.json). Nothing changes for a case without: its decks stay as they were."""
+def write_frame_setup(directory: Path, case, specimen, rig, meta: dict) -> list[str]:
+    """For a case with frames: write frames.npz and put ``frame_every`` into ``meta`` (the
+    caller writes run.json). Nothing changes for a case without: its decks stay as they were."""
     every = frame_every(rig.n_steps, case.output.frames)
     if not every:
         return []
     meta["frame_every"] = every
-    with open(Path(directory) / RIG_FILE, "wb") as fh:
-        np.savez(fh, blade=np.asarray(rig.blade, float), anvil=np.asarray(rig.anvil, float))
-    return [RIG_FILE]
+    with open(Path(directory) / SETUP_FILE, "wb") as fh:
+        np.savez(fh, blade=np.asarray(rig.blade, float), anvil=np.asarray(rig.anvil, float),
+                 radii=np.asarray(specimen.radii, float), layer=np.asarray(specimen.layer, np.int64),
+                 layer_names=np.asarray(specimen.layer_names, str), bonds=np.asarray(specimen.bonds, np.int64),
+                 bond_type=np.asarray(specimen.bond_type, np.int64))
+    return [SETUP_FILE]
 
 
 @dataclass(frozen=True)
@@ -65,6 +69,11 @@ class RunFrames:
     blade: np.ndarray          # (F, T, 3, 3) the blade's triangles at each frame
     anvil: np.ndarray          # (T, 3, 3)
     broken_at: np.ndarray      # (bonds,) step each specimen bond broke at, -1 if never
+    radii: np.ndarray          # (n,) m
+    layer: np.ndarray          # (n,) index into layer_names
+    layer_names: tuple[str, ...]
+    bonds: np.ndarray          # (bonds, 2) particle indices, specimen order
+    bond_type: np.ndarray      # (bonds,)
 
     def intact(self, frame: int) -> np.ndarray:
         """Mask of the specimen's bonds intact at ``frame``."""
@@ -106,8 +115,8 @@ def broken_at_steps(bonds: np.ndarray, breaks) -> np.ndarray:
     return out
 
 
-def read_frames(folder: Path, bonds: np.ndarray) -> RunFrames:
-    """The frames of a finished run folder; ``bonds``: the specimen's bond pairs."""
+def read_frames(folder: Path) -> RunFrames:
+    """The frames of a finished run folder."""
     folder = Path(folder)
     meta = json.loads((folder / META_FILE).read_text())
     if not meta.get("frame_every"):
@@ -128,9 +137,11 @@ def read_frames(folder: Path, bonds: np.ndarray) -> RunFrames:
     data = np.stack(tables)
     steps = np.asarray(steps, np.int64)
     displacement = steps * meta["dt_s"] * meta["blade_velocity_m_s"]
-    with np.load(folder / RIG_FILE) as rig:
-        blade0, anvil = rig["blade"], rig["anvil"]
-    blade = blade0[None] - (displacement[:, None, None, None] * np.array([0.0, 0.0, 1.0]))
+    with np.load(folder / SETUP_FILE, allow_pickle=False) as setup:
+        fixed = {k: setup[k] for k in setup.files}
+    blade = fixed["blade"][None] - (displacement[:, None, None, None] * np.array([0.0, 0.0, 1.0]))
     return RunFrames(steps=steps, time_s=displacement / meta["test_speed_m_s"], positions=data[:, :, 1:4],
-                     velocities=data[:, :, 4:7], forces=data[:, :, 7:10], blade=blade, anvil=anvil,
-                     broken_at=broken_at_steps(bonds, read_breaks(folder, BREAKS_FILE)))
+                     velocities=data[:, :, 4:7], forces=data[:, :, 7:10], blade=blade, anvil=fixed["anvil"],
+                     broken_at=broken_at_steps(fixed["bonds"], read_breaks(folder, BREAKS_FILE)),
+                     radii=fixed["radii"], layer=fixed["layer"], layer_names=tuple(fixed["layer_names"].tolist()),
+                     bonds=fixed["bonds"], bond_type=fixed["bond_type"])

@@ -65,11 +65,11 @@ def polydata(points: np.ndarray, *, verts=None, lines=None, polys=None, point_da
     return "\n".join(lines_out) + "\n"
 
 
-def frame_parts(frames: RunFrames, specimen, f: int) -> dict[str, str]:
+def frame_parts(frames: RunFrames, f: int) -> dict[str, str]:
     """The five .vtp documents of frame ``f``."""
     pos = frames.positions[f]
     n = len(pos)
-    bonds = np.asarray(specimen.bonds, np.int64)
+    bonds = frames.bonds
     intact = frames.intact(f)
     broken = np.flatnonzero(~intact)
     kept = np.flatnonzero(intact)
@@ -77,11 +77,11 @@ def frame_parts(frames: RunFrames, specimen, f: int) -> dict[str, str]:
     triangles = {"blade": frames.blade[f], "anvil": frames.anvil}
     parts = {
         "particles": polydata(pos, verts=np.arange(n), point_data=[
-            ("radius_m", specimen.radii, "Float64"), ("layer", np.asarray(specimen.layer, np.int64), "Int32"),
+            ("radius_m", frames.radii, "Float64"), ("layer", frames.layer, "Int32"),
             ("velocity_m_s", vel, "Float64"), ("speed_m_s", np.linalg.norm(vel, axis=1), "Float64"),
             ("force_N", np.linalg.norm(force, axis=1), "Float64"), ("id", np.arange(1, n + 1), "Int64")]),
         "bonds": polydata(pos, lines=bonds[kept], cell_data=[
-            ("bond", kept, "Int64"), ("bond_type", np.asarray(specimen.bond_type, np.int64)[kept], "Int32")]),
+            ("bond", kept, "Int64"), ("bond_type", frames.bond_type[kept], "Int32")]),
         "broken": polydata(pos, lines=bonds[broken], cell_data=[
             ("bond", broken, "Int64"), ("break_step", frames.broken_at[broken], "Int64"),
             # Steps to test time as the history does (time is linear in the step).
@@ -97,13 +97,13 @@ def _time_per_step(frames: RunFrames) -> float:
     return float(frames.time_s[later[0]] / frames.steps[later[0]]) if len(later) else 0.0
 
 
-def write_series(frames: RunFrames, specimen, directory, name: str = "run") -> Path:
+def write_series(frames: RunFrames, directory, name: str = "run") -> Path:
     """Write ``<name>.pvd`` and its frame files into ``directory``; return the .pvd's path."""
     directory = Path(directory)
     (directory / f"{name}-frames").mkdir(parents=True, exist_ok=True)
     entries = []
     for f, t in enumerate(frames.time_s):
-        for p, (part, text) in enumerate(frame_parts(frames, specimen, f).items()):
+        for p, (part, text) in enumerate(frame_parts(frames, f).items()):
             rel = f"{name}-frames/{part}_{f:05d}.vtp"
             (directory / rel).write_text(text, encoding="ascii")
             entries.append(f'  <DataSet timestep="{float(t):.17g}" part="{p}" name="{part}" file={quoteattr(rel)}/>')

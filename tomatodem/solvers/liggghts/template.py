@@ -164,7 +164,7 @@ class LiggghtsTemplate:
         files.append("deck.lmp")
         meta = hist.run_meta(case, specimen, step, rig)
         meta.update(solver=self.solver, bonded=bonded)
-        files += write_frame_setup(directory, case, rig, meta)
+        files += write_frame_setup(directory, case, specimen, rig, meta)
         files.append(hist.write_meta(directory, meta))
         return files
 

@@ -125,7 +125,7 @@ class YadeTemplate:
         (directory / SCRIPT).write_text(script)
         meta = hist.run_meta(case, specimen, step, rig)
         meta.update(solver=self.solver, bonded=bonded)
-        frames = write_frame_setup(directory, case, rig, meta)
+        frames = write_frame_setup(directory, case, specimen, rig, meta)
         return ["particles.npy", "bonds.npy", "blade.npy", "anvil.npy", SCRIPT, *frames, hist.write_meta(directory, meta)]
 
     def read(self, directory: Path) -> hist.History:

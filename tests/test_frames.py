@@ -17,7 +17,7 @@ import pytest
 
 from tomatodem.case import load_case
 from tomatodem.frames import frame_every, frame_steps
-from tomatodem.shear import PackingCache, shear_request
+from tomatodem.simulate import PackingCache, deck_request
 
 from test_yade_shear import weak_case
 
@@ -136,8 +136,8 @@ def test_bonds_leave_the_intact_set_for_the_broken_set_at_their_logged_step(seri
 def test_a_run_with_frames_is_another_run_than_one_without(series, tmp_path):
     case = load_case(series["tmp"] / "case.toml").with_values({"output.frames": FRAMES})
     specimen = PackingCache(series["tmp"] / "store").specimen(case)
-    with_frames = shear_request(case, series["solver"], specimen)
-    without = shear_request(case.with_values({"output.frames": 0}), series["solver"], specimen)
+    with_frames = deck_request(case, series["solver"], specimen)
+    without = deck_request(case.with_values({"output.frames": 0}), series["solver"], specimen)
     assert with_frames.run_id == series["report"]["run_id"]
     assert without.run_id != with_frames.run_id
     assert "frames.npz" in with_frames.files and "frames.npz" not in without.files

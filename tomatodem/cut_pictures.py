@@ -20,9 +20,8 @@ _LAYER_COLOURS = ("#8c6d31", "#2ca25f", "#3182bd", "#756bb1")
 
 
 def _folder(source) -> Path:
-    """A run folder from an Outcome (``.run.folder``), a RunResult (``.folder``) or a path."""
-    run = getattr(source, "run", source)
-    return Path(getattr(run, "folder", run))
+    """A run folder from an Outcome or a RunResult (both have ``.folder``) or a path."""
+    return Path(getattr(source, "folder", source))
 
 
 def nearest_frame(frames: RunFrames, time_s: float) -> int:

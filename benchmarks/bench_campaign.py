@@ -3,8 +3,8 @@
 For each fidelity (paper: the whole 50 mm stem; quick: the case's segment), the specimen the
 campaign would run, its time step and step count from the case (``tomatodem.timestep``,
 ``tomatodem.rig``), its CPU cost per step and start-up measured on ``--steps`` steps
-(benchlib), and the campaign's run count (``Campaign.planned_runs``: screen, ascent,
-response surface, validation). Projection = runs x (steps x cost per step + start-up) /
+(benchlib), and the campaign's run count (``Campaign.planned_points`` x packings: screen,
+ascent, response surface; plus ``planned_validation_runs`` scaled by their length). Projection = runs x (steps x cost per step + start-up) /
 slots, with each of the ``--slots`` parallel runs on a core of its own. The costs come from
 the first ``--steps`` steps (approach and first cut); a whole quick run, cut included,
 measured about 10 % above them (benchmarks/README.md). The target and the
@@ -53,7 +53,9 @@ def main() -> None:
             dt = time_step(case, specimen)["dt_s"]
             n_steps = build_rig(case, specimen, dt).n_steps
             config = CampaignConfig(case=args.case, fidelity=fidelity)
-            runs = Campaign(config, STORE, Path(tmp), progress=False).planned_runs()
+            campaign = Campaign(config, STORE, Path(tmp), progress=False)
+            runs = (campaign.planned_points() * config.packings
+                    + campaign.planned_validation_runs() * campaign.validation_length_ratio())
             measured = case
             if args.quick:
                 measured = case.with_values({"fidelity.preset": "quick", "fidelity.segment_length_m": 3e-3})
@@ -87,7 +89,7 @@ def main() -> None:
               f"{r['startup_s']:.1f} s start-up = {r['run_s'] / 60:.1f} min per run")
         verdict = ("within target" if r["needed_factor"] <= 1 else
                    f"runs must get {r['needed_factor']:.2f}x cheaper to meet it")
-        print(f"       {r['runs']} runs / {args.slots} slots = {r['campaign_s'] / 3600:.2f} h "
+        print(f"       {r['runs']:.0f} runs (12 mm-run equivalents) / {args.slots} slots = {r['campaign_s'] / 3600:.2f} h "
               f"(target {r['target_s'] / 3600:g} h): {verdict}")
 
 

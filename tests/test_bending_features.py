@@ -130,3 +130,20 @@ def test_beam_second_moment_against_the_source_and_a_circle():
     assert three_point_slope(modulus_from_slope(150.0, i, 17.0), i, 17.0) == pytest.approx(150.0)
     with pytest.raises(ValueError):
         hollow_ellipse_second_moment(1.0, 2.0, 1.0, 0.5)
+
+
+def test_prediction_errors_and_split_by_plant():
+    from tomatodem.held_out import is_held_out, prediction_errors
+    e = prediction_errors([2.0, 2.0, 6.0], [1.0, 4.0, 4.0])
+    # errors +1, -2, +2; measured mean 3, SS_tot 6, SS_res 9
+    assert e["median_abs_error"] == 2.0
+    assert e["median_abs_rel_error"] == pytest.approx(0.5)
+    assert e["bias"] == pytest.approx(1 / 3)
+    assert e["r2"] == pytest.approx(1 - 9 / 6)
+    # The split is a pure function of the plant, about a third held out.
+    import hashlib
+    for plant in [(1267, 1), (1282, 3), (1321, 9)]:
+        first = hashlib.sha256(f"{plant[0]}-{plant[1]}".encode()).digest()[0]
+        assert is_held_out(plant) == (first < 256 / 3)
+    held = [is_held_out((row, p)) for row in (1267, 1282, 1321, 1392, 1395, 1399, 1402) for p in range(1, 10)]
+    assert 0.15 < np.mean(held) < 0.5

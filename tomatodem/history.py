@@ -57,9 +57,9 @@ def run_meta(case, specimen, timestep: dict, rig) -> dict:
         "n_steps": rig.n_steps,
         "output_every": rig.output_every,
         "blade_velocity_m_s": rig.blade_velocity_m_s,
-        "test_speed_m_s": case.test.speed_m_s,
+        "test_speed_m_s": rig.test_speed_m_s,
         "speedup": case.fidelity.speedup,
-        "initial_gap_m": case.test.initial_gap_m,
+        "initial_gap_m": rig.initial_gap_m,
     }
 
 

@@ -172,6 +172,8 @@ class Rig:
     output_every: int             # steps between history samples
     box_lo: tuple[float, float, float]
     box_hi: tuple[float, float, float]
+    test_speed_m_s: float         # the physical test's tool speed: history time = travel / this
+    initial_gap_m: float          # tool above the specimen at t = 0
 
     @property
     def sim_duration_s(self) -> float:
@@ -203,6 +205,8 @@ def build_rig(case, specimen, dt_s: float) -> Rig:
         output_every=output_every,
         box_lo=(-half_length - m, -blade.width_m / 2 - m, -depth - m),
         box_hi=(half_length + m, blade.width_m / 2 + m, tip_z0 + float(profile[:, 1].max()) + m),
+        test_speed_m_s=test.speed_m_s,
+        initial_gap_m=test.initial_gap_m,
     )
 
 

@@ -78,7 +78,7 @@ def deck_request(case, solver: str, specimen: Specimen, *, test: str = "blade_sh
     case, specimen = apply_physical(case, specimen)
     template, profile = backend(solver)
     with tempfile.TemporaryDirectory(prefix="tomatodem-deck-") as tmp:
-        names = template.write(case, specimen, Path(tmp), bonded=bonded)
+        names = template.write(case, specimen, Path(tmp), bonded=bonded, test=test)
         return RunRequest.from_directory(Path(tmp), names, template, profile, label=dict(label or {}),
                                          timeout_s=timeout_s, limits=kind.blowup_limits(case))
 

@@ -93,6 +93,15 @@ SCHEMA: dict[str, dict] = {
         "initial_gap_m": Num(0.0, 0.01, "m", "blade edge above the stem top at t = 0"),
         "slot_clearance_m": Num(0.0, 0.01, "m", "anvil slot width minus blade thickness"),
     },
+    # Optional: only a case for the three_point_bending test has it (validate.py).
+    "bending": {
+        "span_m": Num(1e-3, 1.0, "m", "distance between the axes of the two supports"),
+        "support_radius_m": Num(1e-4, 0.05, "m", "radius of each cylindrical support"),
+        "nose_radius_m": Num(1e-4, 0.05, "m", "radius of the cylindrical loading nose"),
+        "speed_m_s": Num(0.0, 10.0, "m/s", "crosshead (nose) speed of the physical test", lo_open=True),
+        "stroke_m": Num(0.0, 0.1, "m", "nose travel", lo_open=True),
+        "initial_gap_m": Num(0.0, 0.01, "m", "nose above the specimen's top at t = 0"),
+    },
     "fidelity": {
         "preset": Choice(("quick", "paper"), "quick: a stem segment around the cut; paper: full length"),
         "segment_length_m": Num(0.0, 1.0, "m", "simulated stem length at quick fidelity", lo_open=True),

@@ -140,6 +140,8 @@ def validate(doc: dict) -> dict:
         if section not in doc:
             raise CaseError(section, "missing section")
         out[section] = _fields(section, SCHEMA[section], doc[section])
+    if "bending" in doc:
+        out["bending"] = _fields("bending", SCHEMA["bending"], doc["bending"])
     out["effects"] = _effects(doc.get("effects", {}))
     for section, spec in OPTIONAL_SCHEMA.items():
         given = _table(section, doc.get(section, {}))

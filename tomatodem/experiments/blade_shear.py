@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 from ..features import features as curve_features
+from ..rig import build_rig
 from . import Experiment
 
 
@@ -25,4 +26,4 @@ def features(history) -> dict:
     return curve_features(history.table)
 
 
-KIND = Experiment("blade_shear", "single-blade shear through a slotted anvil", features, blowup_limits)
+KIND = Experiment("blade_shear", "blade shear test", features, blowup_limits, build_rig)

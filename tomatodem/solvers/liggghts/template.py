@@ -16,7 +16,8 @@ import pandas as pd
 from ... import history as hist
 from ...errors import SolverError
 from ...contact_law import pair_stiffness, youngs_modulus
-from ...rig import BOX_MARGIN_M, build_rig, write_stl
+from ...experiments import experiment
+from ...rig import BOX_MARGIN_M, write_stl
 from ...timestep import time_step
 from ..render import num, num_column, render
 from ...frames import frame_every, write_frame_setup
@@ -109,11 +110,12 @@ def container_planes(rig) -> list[tuple[str, float, float]]:
 class LiggghtsTemplate:
     solver = "liggghts"
 
-    def write(self, case, specimen, directory: Path, bonded: bool = True) -> list[str]:
+    def write(self, case, specimen, directory: Path, bonded: bool = True, test: str = "blade_shear") -> list[str]:
+        kind = experiment(test)
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         step = time_step(case, specimen)
-        rig = build_rig(case, specimen, step["dt_s"])
+        rig = kind.rig(case, specimen, step["dt_s"])
         mat, steel, contact = case.material, case.steel, case.contact
         n_stem = len(specimen.layer_names)
         # Atoms in Hilbert order and bonds in the order of their atoms' rows, IDs unchanged (the
@@ -140,7 +142,7 @@ class LiggghtsTemplate:
         linear = case.contact.law == "linear"
         kn, kt = pair_stiffness(case, specimen) if linear else (np.zeros(0), np.zeros(0))
         deck = render(
-            "liggghts/shear.lmp.j2",
+            "liggghts/shear.lmp.j2", title=kind.description,
             n_stem_types=n_stem, steel_type=n_stem + 1, n_types=n_stem + 1,
             youngs=[e_stem] * n_stem + [e_steel],
             poisson=[mat.poisson_ratio] * n_stem + [steel.poisson_ratio],

@@ -18,7 +18,8 @@ from ... import history as hist
 from ...frames import frame_every, write_frame_setup
 from ...errors import CaseError
 from ...contact_law import FACET_RADIUS_FACTOR, stiffness, youngs_modulus
-from ...rig import build_rig, convex_pieces
+from ...experiments import experiment
+from ...rig import convex_pieces
 from ...timestep import time_step
 from ..render import render
 from .bonds import bond_table, write_bond_table
@@ -67,7 +68,8 @@ def rolling_stiffness(specimen, density: float, limit_dt_s: float) -> float:
 class YadeTemplate:
     solver = "yade"
 
-    def write(self, case, specimen, directory: Path, bonded: bool = True) -> list[str]:
+    def write(self, case, specimen, directory: Path, bonded: bool = True, test: str = "blade_shear") -> list[str]:
+        kind = experiment(test)
         if case.bonds.damping_ratio:
             raise CaseError("bonds.damping_ratio", "YADE's CohFrict law has no viscous bond damping; use 0 with --solver yade")
         linear = case.contact.law == "linear"
@@ -77,7 +79,7 @@ class YadeTemplate:
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         step = time_step(case, specimen)
-        rig = build_rig(case, specimen, step["dt_s"])
+        rig = kind.rig(case, specimen, step["dt_s"])
         mat, steel, contact = case.material, case.steel, case.contact
         e_stem = youngs_modulus(mat.shear_modulus_Pa, mat.poisson_ratio)
 
@@ -100,7 +102,7 @@ class YadeTemplate:
 
         friction = {k: math.atan(contact[k].static_friction) for k in ("stem_stem", "stem_steel")}
         script = render(
-            "yade/shear.py.j2",
+            "yade/shear.py.j2", title=kind.description,
             stress_criterion=int(case.bonds.criterion == "stress"),
             # The Python bond check's interval (docs/case.md: the default's cost and error).
             check_every=case.fidelity.yade_check_interval,

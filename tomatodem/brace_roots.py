@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -133,4 +134,33 @@ def read_index(folder: Path) -> list[dict]:
     return rows
 
 
-__all__ = ["GEOMETRY", "Root", "UL_MATCH_N", "join", "parse_label", "read_curve", "read_index", "read_table"]
+def find_root(roots: list[Root], name: str, table_name: str) -> Root:
+    """The root called ``name`` (``Root.name``, any case), or CaseError naming the option."""
+    found = [r for r in roots if r.name.lower() == str(name).strip().lower()]
+    if len(found) != 1:
+        sample = ", ".join(r.name for r in roots[:3])
+        what = "no root" if not found else f"{len(found)} roots"
+        raise CaseError("--specimen", f"{what} named {name!r} in {table_name}; names are Row-PPlant-WWhorl-Root-WR, "
+                                      f"e.g. {sample}")
+    return found[0]
+
+
+def root_case(case, root: Root):
+    """``case`` at ``root``'s own section: its tube from the CT ellipses (mm to m; ``a`` along
+    the load), the stem (the circle the tube is carved from) just enclosing it. Everything else,
+    the span and the tissue among it, stays the case's."""
+    ao, bo, ai, bi = (v * 1e-3 for v in root.section_mm())
+    if case.stem.model != "traditional":
+        raise CaseError("stem.model", f"expected 'traditional' for a root (one tissue), got {case.stem.model!r}")
+    doc = tomllib.loads(case.to_toml())
+    radius = max(ao, bo)
+    doc["stem"]["diameter_m"] = 2 * radius
+    doc["layers"]["uniform"]["outer_radius_m"] = radius
+    doc["tube"] = {"outer_a_m": ao, "outer_b_m": bo, "inner_a_m": ai, "inner_b_m": bi}
+    doc["meta"]["name"] = f"{case.meta.name}-{root.name.lower()}"[:64]
+    doc["meta"]["description"] = f"{case.meta.description} (root {root.name}, table line {root.line})"
+    return type(case)(doc)
+
+
+__all__ = ["GEOMETRY", "Root", "UL_MATCH_N", "find_root", "join", "parse_label", "read_curve", "read_index",
+           "read_table", "root_case"]

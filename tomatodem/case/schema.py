@@ -93,6 +93,13 @@ SCHEMA: dict[str, dict] = {
         "initial_gap_m": Num(0.0, 0.01, "m", "blade edge above the stem top at t = 0"),
         "slot_clearance_m": Num(0.0, 0.01, "m", "anvil slot width minus blade thickness"),
     },
+    # Optional: a hollow elliptical section (a root) carved from the stem's packing (validate.py).
+    "tube": {
+        "outer_a_m": Num(1e-4, 0.1, "m", "outer semi-axis along the load (z; a root's CT ao)"),
+        "outer_b_m": Num(1e-4, 0.1, "m", "outer semi-axis across the load (y; a root's CT bo)"),
+        "inner_a_m": Num(0.0, 0.1, "m", "inner (hollow core) semi-axis along the load (ai2); 0: solid"),
+        "inner_b_m": Num(0.0, 0.1, "m", "inner semi-axis across the load (bi2); 0: solid"),
+    },
     # Optional: only a case for the three_point_bending test has it (validate.py).
     "bending": {
         "span_m": Num(1e-3, 1.0, "m", "distance between the axes of the two supports"),

@@ -140,8 +140,9 @@ def validate(doc: dict) -> dict:
         if section not in doc:
             raise CaseError(section, "missing section")
         out[section] = _fields(section, SCHEMA[section], doc[section])
-    if "bending" in doc:
-        out["bending"] = _fields("bending", SCHEMA["bending"], doc["bending"])
+    for section in ("tube", "bending"):   # optional sections
+        if section in doc:
+            out[section] = _fields(section, SCHEMA[section], doc[section])
     out["effects"] = _effects(doc.get("effects", {}))
     for section, spec in OPTIONAL_SCHEMA.items():
         given = _table(section, doc.get(section, {}))
@@ -161,6 +162,8 @@ def _cross_checks(case: dict) -> None:
                     raise CaseError(f"contact.{pair}.{key}", f"expected {needed:g} with contact.law = 'linear' "
                                                              f"(undamped, no rolling resistance), got {value:g}")
     largest = max(layer["particle_diameter_m"] for layer in case["layers"].values())
+    if "tube" in case:
+        _tube_checks(case, largest)
     if case["stem"]["length_m"] < largest:
         raise CaseError("stem.length_m", f"expected at least the largest particle diameter {largest:g} m, got {case['stem']['length_m']:g}")
     seg = case["fidelity"]["segment_length_m"]
@@ -183,3 +186,23 @@ def _cross_checks(case: dict) -> None:
         raise CaseError("blade.edge_radius_m", f"expected at most half the blade thickness, {blade['thickness_m'] / 2:g} m, got {blade['edge_radius_m']:g}")
     if blade["width_m"] < case["stem"]["diameter_m"]:
         raise CaseError("blade.width_m", f"expected at least the stem diameter {case['stem']['diameter_m']:g} m, got {blade['width_m']:g}")
+
+
+def _tube_checks(case: dict, largest: float) -> None:
+    """A tube is carved from a one-tissue packing of the stem's circle (tomatodem/specimen): it
+    must fit in that circle, its hole inside it, and its wall hold a particle."""
+    tube, radius = case["tube"], case["stem"]["diameter_m"] / 2
+    if case["stem"]["model"] != "traditional":
+        raise CaseError("tube", f"expected stem.model = 'traditional' (one tissue: a CT section gives no tissue "
+                                f"boundaries), got {case['stem']['model']!r}")
+    for axis in ("a", "b"):
+        outer, inner = tube[f"outer_{axis}_m"], tube[f"inner_{axis}_m"]
+        if outer > radius * (1 + _SURFACE_RTOL):
+            raise CaseError(f"tube.outer_{axis}_m", f"expected at most the stem radius stem.diameter_m/2 = {radius:g} m "
+                                                    f"(the tube is carved from the stem's packing), got {outer:g}")
+        if outer - inner < largest:
+            raise CaseError(f"tube.inner_{axis}_m", f"expected at most outer_{axis}_m minus a particle diameter, "
+                                                    f"{outer - largest:g} m, got {inner:g}")
+    if (tube["inner_a_m"] == 0) != (tube["inner_b_m"] == 0):
+        raise CaseError("tube.inner_a_m", "expected both inner semi-axes 0 (solid) or both above 0, got "
+                                          f"{tube['inner_a_m']:g} and {tube['inner_b_m']:g}")

@@ -16,6 +16,7 @@ _COMMANDS = [
     ("specimen", "specimen"),
     ("deck", "deck"),
     ("shear", "shear"),
+    ("bend", "bend"),
     ("runs", "runs"),
     ("synth", "synth"),
     ("diagnose", "diagnose"),

@@ -17,7 +17,8 @@ import numpy as np
 
 from ..errors import CaseError
 from .bonds import bond_parameters, check_layers_bond_only_to_neighbours, find_bonds
-from .packing import PACKING_VERSION, TARGET_SOLID_FRACTION, Annulus, largest_overlap, pack_layers, solid_fractions
+from .packing import (PACKING_VERSION, TARGET_SOLID_FRACTION, Annulus, in_elliptic_annulus, largest_overlap,
+                      pack_layers, solid_fractions)
 
 
 def specimen_length_m(case) -> float:
@@ -52,6 +53,8 @@ def _geometry(case, length_m: float) -> dict:
         "seed": case.meta.seed,
         "layers": [[n, case.layers[n].inner_radius_m, case.layers[n].outer_radius_m, case.layers[n].particle_diameter_m]
                    for n in case.layer_names],
+        # Only a tube's case has the key, so every other case keeps its packing key.
+        **({"tube": case.tube.to_dict()} if "tube" in case else {}),
     }
 
 
@@ -89,8 +92,15 @@ class Packing:
 def build_packing(case, length_m: float | None = None) -> Packing:
     length = _checked_length_m(case, length_m)
     positions, radii, layer = pack_layers(annuli(case), length, case.meta.seed)
-    # The stem rests on the plane z = 0.
-    positions[:, 2] += case.stem.diameter_m / 2
+    if "tube" in case:
+        t = case.tube
+        keep = in_elliptic_annulus(positions[:, 1:], radii, (t.outer_a_m, t.outer_b_m), (t.inner_a_m, t.inner_b_m))
+        positions, radii, layer = positions[keep], radii[keep], layer[keep]
+        # The tube rests on the plane z = 0.
+        positions[:, 2] += t.outer_a_m
+    else:
+        # The stem rests on the plane z = 0.
+        positions[:, 2] += case.stem.diameter_m / 2
     return Packing(positions, radii, layer, case.layer_names, _layer_radii_m(case), length,
                    float(case.stem.diameter_m), int(case.meta.seed), packing_key(case, length))
 

@@ -51,6 +51,28 @@ class Annulus:
     particle_radius_m: float
 
 
+def in_elliptic_annulus(yz: np.ndarray, radii: np.ndarray, outer: tuple[float, float],
+                        inner: tuple[float, float]) -> np.ndarray:
+    """Which particles (centres ``yz`` about the axis, z first semi-axis ``a``, y ``b``) lie wholly
+    in the elliptical annulus: the centre inside the outer ellipse with both semi-axes shrunk by
+    the particle's radius, and outside the inner one with both grown by it (exact at the
+    ellipses' vertices, close between: an ellipse's offset curve is not an ellipse). A tube
+    carved this way from a dense packing of its enclosing circle keeps the packing's density
+    inside and a surface as rough as any packed surface; the annulus packer's circles could only
+    be stretched into ellipses by distorting the particles' spacing (overlaps along one axis,
+    gaps along the other)."""
+    y, z = yz[:, 0], yz[:, 1]
+    (ao, bo), (ai, bi) = outer, inner
+
+    def inside(a, b):
+        return (z / a) ** 2 + (y / b) ** 2 < 1.0
+
+    keep = inside(ao - radii, bo - radii)
+    if ai > 0:
+        keep &= ~inside(ai + radii, bi + radii)
+    return keep
+
+
 def annulus_volume_m3(inner_radius_m: float, outer_radius_m: float, length_m: float) -> float:
     return math.pi * (outer_radius_m**2 - inner_radius_m**2) * length_m
 

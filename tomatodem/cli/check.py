@@ -6,6 +6,7 @@ import click
 
 from ..case import load_case
 from ..checks import ROUNDOFF_TIMESTEP, segment_verdict, speedup_verdict
+from ..experiments import KINDS
 from ..simulate import default_store, ensemble, full_length, simulate
 from ..solvers import SOLVERS
 from ._output import emit, json_option
@@ -14,9 +15,9 @@ SPEEDUP_TOLERANCE_PCT = 3.0
 SEGMENT_TOLERANCE_PCT = 5.0
 
 
-def _outcomes(cases, solver, store, jobs, progress):
+def _outcomes(cases, solver, store, jobs, progress, test="blade_shear"):
     return simulate(cases, solver, store=store or default_store(), labels=[{"command": "check"}] * len(cases),
-                    jobs=jobs, progress=progress)
+                    jobs=jobs, progress=progress, test=test)
 
 
 _common = [
@@ -42,16 +43,18 @@ def check():
 
 @check.command()
 @common
-def speedup(case_name, solver, store, jobs, no_progress, as_json):
+@click.option("--test", type=click.Choice(sorted(KINDS)), default="blade_shear", show_default=True,
+              help="The test kind whose tool the speed-up accelerates.")
+def speedup(case_name, solver, store, jobs, no_progress, as_json, test):
     """The case at its quasi-static speed-up, at half of it, and at its own speed-up with a
     round-off change of the time step (the chaos floor): how far the curve moves."""
     case = load_case(case_name)
     half = case.with_values({"fidelity.speedup": max(case.fidelity.speedup / 2, 1.0)})
     twin = case.with_values({"fidelity.timestep_safety": case.fidelity.timestep_safety * (1 + ROUNDOFF_TIMESTEP)})
     fast, slow, fast_twin = (o.history.table for o in _outcomes([case, half, twin], solver, store, jobs,
-                                                                 not no_progress))
+                                                                 not no_progress, test))
     verdict = speedup_verdict(slow, fast, fast_twin, SPEEDUP_TOLERANCE_PCT)
-    result = {"case": case.meta.name, "speedup": case.fidelity.speedup, "half_speedup": half.fidelity.speedup,
+    result = {"case": case.meta.name, "test": test, "speedup": case.fidelity.speedup, "half_speedup": half.fidelity.speedup,
               **verdict, "tolerance_pct": SPEEDUP_TOLERANCE_PCT}
     load, whole, floor = verdict["to_failure"], verdict["whole"], verdict["roundoff_floor"]
     emit(result, as_json, text=(

@@ -70,7 +70,7 @@ def test_a_root_of_the_table_at_its_own_section():
 
 def test_tube_case_rules():
     with pytest.raises(CaseError) as err:
-        CASE.with_values({"tube.inner_a_m": 1.0e-3})       # wall thinner than a particle
+        CASE.with_values({"tube.inner_a_m": 1.0e-3})       # wall thinner than two particles
     assert err.value.field == "tube.inner_a_m"
     with pytest.raises(CaseError) as err:
         CASE.with_values({"tube.outer_b_m": 2.5e-3})       # outside the stem it is carved from

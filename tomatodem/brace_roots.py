@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .case.validate import TUBE_WALL_PARTICLES
 from .errors import CaseError
 
 LABEL = re.compile(r"^\s*(\d+)\s+P(\d+)\s+W(\d+)\s+(\d+)\b")
@@ -147,8 +148,9 @@ def find_root(roots: list[Root], name: str, table_name: str) -> Root:
 
 def root_case(case, root: Root):
     """``case`` at ``root``'s own section: its tube from the CT ellipses (mm to m; ``a`` along
-    the load), the stem (the circle the tube is carved from) just enclosing it. Everything else,
-    the span and the tissue among it, stays the case's."""
+    the load), the stem (the circle the tube is carved from) just enclosing it, and the particles
+    made finer where the wall would otherwise be thinner than ``TUBE_WALL_PARTICLES`` of them.
+    Everything else, the span and the tissue among it, stays the case's."""
     ao, bo, ai, bi = (v * 1e-3 for v in root.section_mm())
     if case.stem.model != "traditional":
         raise CaseError("stem.model", f"expected 'traditional' for a root (one tissue), got {case.stem.model!r}")
@@ -156,6 +158,10 @@ def root_case(case, root: Root):
     radius = max(ao, bo)
     doc["stem"]["diameter_m"] = 2 * radius
     doc["layers"]["uniform"]["outer_radius_m"] = radius
+    # The case's particles, or finer where the root's wall would hold fewer than the tube rule's.
+    wall = min(ao - ai, bo - bi)
+    particle = doc["layers"]["uniform"]["particle_diameter_m"]
+    doc["layers"]["uniform"]["particle_diameter_m"] = min(particle, wall / TUBE_WALL_PARTICLES)
     doc["tube"] = {"outer_a_m": ao, "outer_b_m": bo, "inner_a_m": ai, "inner_b_m": bi}
     doc["meta"]["name"] = f"{case.meta.name}-{root.name.lower()}"[:64]
     doc["meta"]["description"] = f"{case.meta.description} (root {root.name}, table line {root.line})"

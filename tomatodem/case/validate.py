@@ -16,6 +16,11 @@ from .schema import BOND_TYPE_FIELDS, LAYER_FIELDS, LAYER_ORDER, MODEL_LAYERS, O
 # which tomatodem/rig.py now avoids; an arc too short even for one is refused below.)
 MIN_EDGE_RADIUS_M = 5e-5
 
+# A tube's wall holds at least this many particle diameters: with fewer, the particles whose
+# centres fit in the carved wall are too few to bond into one body (measured: a 0.62 mm wall of
+# 0.5 mm particles kept 175 particles with 117 bonds, which fell through the supports).
+TUBE_WALL_PARTICLES = 2
+
 # Relative tolerance for "the outermost layer ends at the stem surface".
 _SURFACE_RTOL = 1e-9
 
@@ -200,9 +205,10 @@ def _tube_checks(case: dict, largest: float) -> None:
         if outer > radius * (1 + _SURFACE_RTOL):
             raise CaseError(f"tube.outer_{axis}_m", f"expected at most the stem radius stem.diameter_m/2 = {radius:g} m "
                                                     f"(the tube is carved from the stem's packing), got {outer:g}")
-        if outer - inner < largest:
-            raise CaseError(f"tube.inner_{axis}_m", f"expected at most outer_{axis}_m minus a particle diameter, "
-                                                    f"{outer - largest:g} m, got {inner:g}")
+        if outer - inner < TUBE_WALL_PARTICLES * largest:
+            raise CaseError(f"tube.inner_{axis}_m", f"expected at most outer_{axis}_m minus {TUBE_WALL_PARTICLES} "
+                                                    f"particle diameters, {outer - TUBE_WALL_PARTICLES * largest:g} m "
+                                                    f"(a thinner wall packs into loose particles, not a tube), got {inner:g}")
     if (tube["inner_a_m"] == 0) != (tube["inner_b_m"] == 0):
         raise CaseError("tube.inner_a_m", "expected both inner semi-axes 0 (solid) or both above 0, got "
                                           f"{tube['inner_a_m']:g} and {tube['inner_b_m']:g}")

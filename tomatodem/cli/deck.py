@@ -5,6 +5,7 @@ from pathlib import Path
 import click
 
 from ..case import load_case
+from ..experiments import KINDS
 from ..simulate import PackingCache, deck_request, default_store, full_length
 from ..solvers import SOLVERS, backend
 from ._output import emit, fail, json_option
@@ -18,9 +19,11 @@ from ._output import emit, fail, json_option
 @click.option("--plain-contacts", is_flag=True, help="No bonds: plain Hertz contacts only (for cost comparisons).")
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Where specimens are cached (default: $TOMATODEM_STORE or ./runs).")
+@click.option("--test", type=click.Choice(sorted(KINDS)), default="blade_shear", show_default=True,
+              help="The test kind whose rig the deck builds (three_point_bending: `tomatodem bend` runs it).")
 @json_option
-def deck(solver, case_name, out, whole, plain_contacts, store, as_json):
-    """Write the shear-test deck of CASE for SOLVER into a new folder OUT."""
+def deck(solver, case_name, out, whole, plain_contacts, store, test, as_json):
+    """Write the deck of CASE's test (the shear test unless --test) for SOLVER into a new folder OUT."""
     case = load_case(case_name)
     if whole:
         case = full_length(case)
@@ -29,7 +32,7 @@ def deck(solver, case_name, out, whole, plain_contacts, store, as_json):
     _, profile = backend(solver)
     specimen = PackingCache(store or default_store()).specimen(case)
     # The very request `tomatodem shear` runs: the same bytes, physical effects included.
-    request = deck_request(case, solver, specimen, bonded=not plain_contacts)
+    request = deck_request(case, solver, specimen, test=test, bonded=not plain_contacts)
     # Written beside the target and renamed into place, so a failure leaves nothing half-written.
     tmp = out.with_name(out.name + ".partial")
     if tmp.exists():

@@ -83,10 +83,12 @@ def test_exact_line_with_preload_and_a_final_fall():
     assert break_index(x[:-1], g) == 400
 
 
-def test_too_large_a_preload_is_refused():
+def test_too_large_a_preload_or_no_load_is_refused():
     x = np.linspace(0.0, 1e-3, 50)
     with pytest.raises(ValueError, match="preload"):
         slope_window(np.full(50, 5.0) + x)
+    with pytest.raises(ValueError, match="never met"):
+        slope_window(np.zeros(50))
 
 
 def test_join_by_key_and_maximum_load():

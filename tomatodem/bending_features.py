@@ -46,6 +46,8 @@ def slope_window(load, band=SLOPE_BAND, preload_margin: float = PRELOAD_MARGIN) 
     """The samples [i0, i1) of the first rise through the slope band (see the module text)."""
     f = np.asarray(load, float)
     top = f.max()
+    if not top > 0:
+        raise ValueError("the load never rises above 0: the nose never met a specimen")
     lo = max(band[0] * top, f[0] + preload_margin * top)
     hi = band[1] * top
     if lo >= hi:

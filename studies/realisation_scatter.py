@@ -1,0 +1,86 @@
+"""Realisation scatter against specimen length at the committed quick optimum (issue 19).
+
+Runs the committed optimum (docs/examples/quick-campaign-liggghts/optimised.toml, bonds x28.8
+Table 1) on LIGGGHTS through the CLI, on packing seeds 1-10 of the 12 mm segment, 1-6 of a
+25 mm segment and 1-5 of the whole 50 mm stem (``--full-length``), everything else the quick
+preset. Per run: the four Fig. 9 features (first peak and largest force, each with its time) and
+the solver's CPU time. Per length: mean, sd, CV, standard error and the packings needed for a
+standard error of 2 % of the mean, and the CPU seconds per run.
+
+Writes docs/journal-data/realisation_scatter.csv (one row per run, appended as runs finish) and
+docs/journal-data/realisation_scatter_summary.csv. Runs go through the store, so a second call
+only re-reads them.
+
+    .venv/bin/python studies/realisation_scatter.py [--store runs] [--lengths 12,25,50]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+from shearcli import FIG9, optimum, run_shear, summary
+
+SEEDS = {12: range(1, 11), 25: range(1, 7), 50: range(1, 6)}   # length (mm): packing seeds
+FIELDS = ["length_mm", "seed", *FIG9, "cpu_s", "wall_s", "particles", "bonds", "bonds_broken", "run_id"]
+DATA = Path("docs/journal-data")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--store", type=Path, default=Path("runs"))
+    ap.add_argument("--lengths", default="12,25,50")
+    args = ap.parse_args()
+
+    base = optimum()
+    DATA.mkdir(parents=True, exist_ok=True)
+    rows_path = DATA / "realisation_scatter.csv"
+    rows = []
+    cpu_per_particle = None
+    for length in (int(x) for x in args.lengths.split(",")):
+        seeds = SEEDS[length]
+        if cpu_per_particle:
+            guess = cpu_per_particle * 4314 * length / 12
+            print(f"[{length} mm] {len(seeds)} runs, estimate {guess:.0f} CPU-s each, "
+                  f"{len(seeds) * guess / 60:.1f} CPU-min", flush=True)
+        for seed in seeds:
+            values = {"meta.seed": seed}
+            if length not in (12, 50):
+                values["fidelity.segment_length_m"] = length / 1000
+            case = base.with_values(values)
+            t0 = time.monotonic()
+            r = run_shear(case, args.store, args.store / "cases", full_length=length == 50)
+            row = {"length_mm": length, "seed": seed, **{k: r[k] for k in FIELDS[2:]}}
+            rows.append(row)
+            cpu_per_particle = r["cpu_s"] / r["particles"]
+            print(f"[{length} mm] seed {seed}: first peak {r['first_peak_force_N']:.2f} N at "
+                  f"{r['first_peak_time_s']:.3f} s, largest {r['max_force_N']:.2f} N at "
+                  f"{r['max_force_time_s']:.3f} s; {r['particles']} particles, cpu {r['cpu_s']:.0f} s, "
+                  f"wall {r['wall_s']:.0f} s{' (store)' if r['from_store'] else ''} "
+                  f"[{time.monotonic() - t0:.0f} s]", flush=True)
+            with rows_path.open("w", newline="") as fh:
+                w = csv.DictWriter(fh, FIELDS)
+                w.writeheader()
+                w.writerows(rows)
+
+    table = []
+    for length in sorted({r["length_mm"] for r in rows}):
+        mine = [r for r in rows if r["length_mm"] == length]
+        cpu = summary([r["cpu_s"] for r in mine])
+        for feature in FIG9:
+            s = summary([r[feature] for r in mine])
+            table.append({"length_mm": length, "feature": feature, **s, "cpu_s_per_run": cpu["mean"]})
+    with (DATA / "realisation_scatter_summary.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, list(table[0]))
+        w.writeheader()
+        w.writerows(table)
+    print(f"{'length':>6} {'feature':20} {'n':>2} {'mean':>8} {'sd':>7} {'CV%':>6} {'se':>7} {'n(se 2%)':>8} {'cpu s':>6}")
+    for t in table:
+        print(f"{t['length_mm']:>6} {t['feature']:20} {t['n']:>2} {t['mean']:8.3f} {t['sd']:7.3f} "
+              f"{100 * t['cv']:6.1f} {t['se']:7.3f} {t['n_for_se_2pct']:>8} {t['cpu_s_per_run']:6.0f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -21,7 +21,7 @@ anvil: a second peak there or not) and its time, and CPU time. Writes
 docs/journal-data/failure_travel.csv (one row per run) and failure_travel_effects.csv (per
 setting: mean, sd over the packings, and the change from the optimum), and prints both.
 
-    .venv/bin/python studies/failure_travel.py [--store runs] [--only NAME,NAME] [--seeds 1,2,3]
+    .venv/bin/python studies/failure_travel.py [--store runs] [--only NAME,NAME] [--seeds 1,2,3] [--summarise]
 """
 
 from __future__ import annotations
@@ -93,11 +93,12 @@ def main() -> None:
     ap.add_argument("--store", type=Path, default=Path("runs"))
     ap.add_argument("--only", default="", help="comma-separated setting names (default: all)")
     ap.add_argument("--seeds", default="1,2,3")
+    ap.add_argument("--summarise", action="store_true", help="no runs: the tables of the rows CSV")
     args = ap.parse_args()
 
     base = optimum()
     table = settings(base)
-    names = [n for n in args.only.split(",") if n] or list(table)
+    names = [] if args.summarise else [n for n in args.only.split(",") if n] or list(table)
     seeds = [int(s) for s in args.seeds.split(",")]
     DATA.mkdir(parents=True, exist_ok=True)
     rows_path = DATA / "failure_travel.csv"

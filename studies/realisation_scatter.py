@@ -11,7 +11,7 @@ Writes docs/journal-data/realisation_scatter.csv (one row per run, appended as r
 docs/journal-data/realisation_scatter_summary.csv. Runs go through the store, so a second call
 only re-reads them.
 
-    .venv/bin/python studies/realisation_scatter.py [--store runs] [--lengths 12,25,50]
+    .venv/bin/python studies/realisation_scatter.py [--store runs] [--lengths 12,25,50] [--summarise]
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ import argparse
 import csv
 import time
 from pathlib import Path
+
+import pandas as pd
 
 from shearcli import FIG9, optimum, run_shear, summary
 
@@ -32,14 +34,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--store", type=Path, default=Path("runs"))
     ap.add_argument("--lengths", default="12,25,50")
+    ap.add_argument("--summarise", action="store_true", help="no runs: the tables of the rows CSV")
     args = ap.parse_args()
 
     base = optimum()
     DATA.mkdir(parents=True, exist_ok=True)
     rows_path = DATA / "realisation_scatter.csv"
-    rows = []
+    rows = pd.read_csv(rows_path).to_dict("records") if args.summarise else []
     cpu_per_particle = None
-    for length in (int(x) for x in args.lengths.split(",")):
+    for length in [] if args.summarise else (int(x) for x in args.lengths.split(",")):
         seeds = SEEDS[length]
         if cpu_per_particle:
             guess = cpu_per_particle * 4314 * length / 12

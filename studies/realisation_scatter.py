@@ -8,7 +8,7 @@ the solver's CPU time. Per length: mean, sd, CV, standard error and the packings
 standard error of 2 % of the mean, and the CPU seconds per run.
 
 Writes docs/journal-data/realisation_scatter.csv (one row per run, appended as runs finish) and
-docs/journal-data/realisation_scatter_summary.csv. Runs go through the store, so a second call
+docs/journal-data/realisation_scatter_summary.csv, and the figure docs/figures/realisation_scatter.png. Runs go through the store, so a second call
 only re-reads them.
 
     .venv/bin/python studies/realisation_scatter.py [--store runs] [--lengths 12,25,50] [--summarise]
@@ -21,13 +21,18 @@ import csv
 import time
 from pathlib import Path
 
-import pandas as pd
+import matplotlib
 
-from shearcli import FIG9, optimum, run_shear, summary
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from shearcli import FIG9, optimum, run_shear, summary  # noqa: E402
 
 SEEDS = {12: range(1, 11), 25: range(1, 7), 50: range(1, 6)}   # length (mm): packing seeds
 FIELDS = ["length_mm", "seed", *FIG9, "cpu_s", "wall_s", "particles", "bonds", "bonds_broken", "run_id"]
 DATA = Path("docs/journal-data")
+FIGURE = Path("docs/figures/realisation_scatter.png")
 
 
 def main() -> None:
@@ -79,10 +84,31 @@ def main() -> None:
         w = csv.DictWriter(fh, list(table[0]))
         w.writeheader()
         w.writerows(table)
+    plot(rows)
     print(f"{'length':>6} {'feature':20} {'n':>2} {'mean':>8} {'sd':>7} {'CV%':>6} {'se':>7} {'n(se 2%)':>8} {'cpu s':>6}")
     for t in table:
         print(f"{t['length_mm']:>6} {t['feature']:20} {t['n']:>2} {t['mean']:8.3f} {t['sd']:7.3f} "
               f"{100 * t['cv']:6.1f} {t['se']:7.3f} {t['n_for_se_2pct']:>8} {t['cpu_s_per_run']:6.0f}")
+
+
+def plot(rows) -> None:
+    """Largest force against its time, one point per packing, per length, over the Fig. 9 peaks."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for length in sorted({r["length_mm"] for r in rows}):
+        mine = [r for r in rows if r["length_mm"] == length]
+        ax.plot([r["max_force_time_s"] for r in mine], [r["max_force_N"] for r in mine], "o", alpha=0.7,
+                label=f"{length} mm ({len(mine)} packings)")
+    ax.plot([FIG9["first_peak_time_s"], FIG9["max_force_time_s"]],
+            [FIG9["first_peak_force_N"], FIG9["max_force_N"]], "k*", ms=12, label="measured (Fig. 9 peaks)")
+    ax.set_xlabel("time of the largest force (s)")
+    ax.set_ylabel("largest force (N)")
+    ax.set_title("Committed quick optimum (bonds x28.8), LIGGGHTS: one point per packing", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    FIGURE.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(FIGURE, dpi=90)
+    print(f"figure: {FIGURE}")
 
 
 if __name__ == "__main__":

@@ -61,6 +61,9 @@ def settings(base) -> dict:
     return {
         "optimum": ("none", "-", {}),
         "G0.3": ("contact modulus G", "x0.3 (10.2 MPa)", {"material.shear_modulus_Pa": 0.3 * g}),
+        "G0.1": ("contact modulus G", "x0.1 (3.4 MPa)", {"material.shear_modulus_Pa": 0.1 * g}),
+        "G0.3+void1": ("contact modulus + void pith", "G x0.3, void 1 mm",
+                       {"material.shear_modulus_Pa": 0.3 * g, "effects.void_pith.void_radius_m": 1.0e-3}),
         "crf1.5": ("contact radius factor", "1.5 (from 1.25)", {"bonds.contact_radius_factor": 1.5}),
         "void1": ("void pith radius", "1.0 mm (pith 2 mm)", {"effects.void_pith.void_radius_m": 1.0e-3}),
         "pith0.1": ("pith softness", "pith-pith, pith-xylem kn,ks x0.1", pith_soft(base, 0.1)),

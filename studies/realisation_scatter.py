@@ -45,9 +45,11 @@ def main() -> None:
     base = optimum()
     DATA.mkdir(parents=True, exist_ok=True)
     rows_path = DATA / "realisation_scatter.csv"
-    rows = pd.read_csv(rows_path).to_dict("records") if args.summarise else []
+    lengths = [] if args.summarise else [int(x) for x in args.lengths.split(",")]
+    old = pd.read_csv(rows_path).to_dict("records") if rows_path.exists() else []
+    rows = [r for r in old if r["length_mm"] not in lengths]   # other lengths' rows are kept
     cpu_per_particle = None
-    for length in [] if args.summarise else (int(x) for x in args.lengths.split(",")):
+    for length in lengths:
         seeds = SEEDS[length]
         if cpu_per_particle:
             guess = cpu_per_particle * 4314 * length / 12

@@ -76,6 +76,12 @@ def settings(base) -> dict:
         "G0.3+void1+b0.16": ("modulus + void pith + rescale", "G x0.3, void 1 mm, kn,ks x0.16",
                              {"material.shear_modulus_Pa": 0.3 * g, "effects.void_pith.void_radius_m": 1.0e-3,
                               **bonds(0.16)}),
+        # the cumulative single-packing trail: factor 1.75, G x0.3, bonds x0.2, then a void pith
+        "crf1.75+G0.3+b0.2": ("radius factor + modulus + rescale", "1.75, G x0.3, kn,ks x0.2",
+                              {"bonds.contact_radius_factor": 1.75, "material.shear_modulus_Pa": 0.3 * g, **bonds(0.2)}),
+        "crf1.75+G0.3+void1+b0.2": ("radius factor + modulus + void pith + rescale", "1.75, G x0.3, void 1 mm, kn,ks x0.2",
+                                    {"bonds.contact_radius_factor": 1.75, "material.shear_modulus_Pa": 0.3 * g,
+                                     "effects.void_pith.void_radius_m": 1.0e-3, **bonds(0.2)}),
         "str0.01+b0.3": ("strengths + rescale", "sigma,tau x0.01, kn,ks x0.3", {**strengths(base, 0.01), **bonds(0.3)}),
     }
 
@@ -143,13 +149,20 @@ def main() -> None:
         row["cpu_s_mean"] = group.cpu_s.mean()
         effects.append(row)
     pd.DataFrame(effects).to_csv(DATA / "failure_travel_effects.csv", index=False)
-    short = {"first_peak_force_N": "F1 N", "first_peak_time_s": "t1 s", "max_force_N": "Fmax N",
-             "max_force_time_s": "tmax s", "late_force_N": "Flate N", "late_time_s": "tlate s"}
-    print(f"{'setting':18s} n " + " ".join(f"{v:>14s}" for v in short.values()) + "   cpu s")
+    short = {"first_peak_force_N": "first peak N", "first_peak_time_s": "first peak s",
+             "max_force_N": "largest N", "max_force_time_s": "largest s",
+             "late_force_N": "after 3.5 s N", "late_time_s": "after 3.5 s s"}
+    print("mean +- sd over the packings; [change from the optimum, same packings, mean +- sd]")
+    print("| setting | level | n | " + " | ".join(short.values()) + " | CPU s |")
+    print("|---" * (len(short) + 4) + "|")
     for e in effects:
-        print(f"{e['setting']:18s} {e['n']} " + " ".join(
-            f"{e[m + '_mean']:7.2f}+-{e[m + '_sd']:<5.2f}" for m in short) + f" {e['cpu_s_mean']:6.0f}")
-
+        cells = []
+        for m in short:
+            cell = f"{e[m + '_mean']:.2f} ± {e[m + '_sd']:.2f}"
+            if e["setting"] != "optimum" and f"{m}_delta" in e:
+                cell += f" [{e[m + '_delta']:+.2f} ± {e[m + '_delta_sd']:.2f}]"
+            cells.append(cell)
+        print(f"| {e['setting']} | {e['level']} | {e['n']} | " + " | ".join(cells) + f" | {e['cpu_s_mean']:.0f} |")
 
 if __name__ == "__main__":
     main()

@@ -82,6 +82,9 @@ def settings(base) -> dict:
         "crf1.75+G0.3+void1+b0.2": ("radius factor + modulus + void pith + rescale", "1.75, G x0.3, void 1 mm, kn,ks x0.2",
                                     {"bonds.contact_radius_factor": 1.75, "material.shear_modulus_Pa": 0.3 * g,
                                      "effects.void_pith.void_radius_m": 1.0e-3, **bonds(0.2)}),
+        "crf1.75+G0.3+void1+b0.16": ("radius factor + modulus + void pith + rescale", "1.75, G x0.3, void 1 mm, kn,ks x0.16",
+                                     {"bonds.contact_radius_factor": 1.75, "material.shear_modulus_Pa": 0.3 * g,
+                                      "effects.void_pith.void_radius_m": 1.0e-3, **bonds(0.16)}),
         "str0.01+b0.3": ("strengths + rescale", "sigma,tau x0.01, kn,ks x0.3", {**strengths(base, 0.01), **bonds(0.3)}),
     }
 

@@ -144,6 +144,7 @@ def _validation_section(folder: Path, val: dict) -> list[str]:
         "",
         "![validation curves](validation_curves.png)",
         "",
+        *_cut_lines(val.get("cut")),
         "The band is the ensemble mean ± sd of the held-out curves (`validation_band.csv`). A miss the main-effects "
         "table shows no screened factor can close is a missing effect: "
         "`tomatodem diagnose --case optimised.toml --measured reference/measured/fig9_physical_peaks.csv`.",
@@ -234,3 +235,14 @@ def write_report(folder: Path, summary: dict) -> Path:
     path = folder / "report.md"
     path.write_text("\n".join(out) + "\n")
     return path
+
+
+def _cut_lines(cut: dict | None) -> list[str]:
+    if not cut:
+        return []
+    counts = "; ".join(f"{p['time_s']:.2f} s: {p['particles']} particles in the blade's slab, "
+                       f"{p['broken_bonds']} broken bonds" for p in cut["pictures"])
+    return [f"The optimum's section under the blade at its first and largest peak (held-out seed {cut['seed']}, "
+            f"{cut['frames']} frames; layers by colour, broken bonds as red crosses): {counts}.", "",
+            f"![the cut]({cut['path']})", ""]
+

@@ -57,6 +57,9 @@ from .steps import code_name
 from .targets import FEATURES, FIG9, load_targets
 
 PROBE_FRACTION = 20
+# Frames of the optimum's cut pictures: about one per 0.1 s of the quick test, so the nearest
+# frame to a peak is at most 0.05 s from it (with 5, the first-peak picture snaps to t = 0).
+CUT_FRAMES = 60
 # Re-centring: factors on Table 1's stiffnesses it may try, and the fraction of the target below
 # which a run's force is taken to be the contacts' rather than the bonds' (no slope through it).
 RECENTRE_BOUNDS = (1e-2, 1e4)
@@ -257,7 +260,8 @@ class Campaign:
 
     def planned_validation_runs(self) -> int:
         """The optimum on every held-out seed, and the other models on the first."""
-        return self.config.validation_packings + (3 if self.config.recentre else 2)
+        # + 1: the optimum once more with frames, for the cut pictures
+        return self.config.validation_packings + (3 if self.config.recentre else 2) + 1
 
     def estimate_seconds(self) -> dict:
         """Wall time of the whole campaign from a probe: the centre case over 1/PROBE_FRACTION
@@ -663,7 +667,25 @@ class Campaign:
         models = {m: f[0] for m, f in zip(others, other_feats)}
         return {"measured": measured, "seeds": seeds, "segment_length_m": cfg.validation_segment_length_m,
                 "features": features, "models": models, "objective": self._objective_of(features),
-                "table": table.to_dict(orient="records")}
+                "table": table.to_dict(orient="records"),
+                "cut": self._cut_pictures(self._validation_length(optimised), seeds[0])}
+
+    def _cut_pictures(self, case, seed: int) -> dict | None:
+        """The optimum's section under the blade at its own first and largest peak, on the first
+        held-out packing. Frames change the deck, so this is one more run (stored like any other:
+        a rerun draws the same picture from the store without a solver)."""
+        from ..cut_pictures import cut_pictures
+
+        framed = on_packings(case.with_values({"output.frames": CUT_FRAMES}), [seed])[0]
+        (outcome,) = self.outcomes([framed], [{"step": "validation", "model": "optimised", "frames": CUT_FRAMES}])
+        if not outcome.ok:
+            self.say(f"  cut pictures: the framed run failed ({outcome.reason})")
+            return None
+        f = outcome.features
+        info = cut_pictures(outcome, [f["first_peak_time_s"], f["max_force_time_s"]], self.folder / "cut_optimum.png",
+                            titles=[f"first peak, {f['first_peak_time_s']:.2f} s",
+                                    f"largest force, {f['max_force_time_s']:.2f} s"])
+        return {"seed": seed, "frames": CUT_FRAMES, "path": Path(info["path"]).name, "pictures": info["pictures"]}
 
     def _objective_of(self, features: dict) -> float:
         t = self.targets

@@ -10,7 +10,7 @@ import math
 import re
 from dataclasses import dataclass
 
-from .errors import CaseError
+from .errors import CaseError, shown
 
 
 @dataclass(frozen=True)
@@ -33,18 +33,25 @@ class Num:
         fmt = (lambda v: str(int(v))) if self.integer else (lambda v: f"{v:g}")
         return f"{kind} in {left}{fmt(self.lo)}, {fmt(self.hi)}{right}{unit}"
 
+    def valid_interval(self) -> tuple[float, float]:
+        """The closed interval of allowed values: an open end moved inward by one float step."""
+        lo = math.nextafter(self.lo, math.inf) if self.lo_open else self.lo
+        hi = math.nextafter(self.hi, -math.inf) if self.hi_open else self.hi
+        return float(lo), float(hi)
+
     def check(self, field: str, value):
         # bool is an int subclass in Python; `true` is never a valid number.
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise CaseError(field, f"expected {self.range_text()}, got {type(value).__name__} {value!r}")
+            raise CaseError(field, f"expected {self.range_text()}, got {type(value).__name__} {shown(value)}")
         if self.integer and not isinstance(value, int):
-            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
-        if not math.isfinite(value):
+            raise CaseError(field, f"expected {self.range_text()}, got {shown(value)}")
+        # An int is compared exactly (a 400-digit integer overflows a float, not the comparison).
+        if isinstance(value, float) and not math.isfinite(value):
             raise CaseError(field, f"expected {self.range_text()}, got {value!r} (not finite)")
         too_low = value <= self.lo if self.lo_open else value < self.lo
         too_high = value >= self.hi if self.hi_open else value > self.hi
         if too_low or too_high:
-            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
+            raise CaseError(field, f"expected {self.range_text()}, got {shown(value)}")
         return int(value) if self.integer else float(value)
 
 
@@ -60,7 +67,7 @@ class Choice:
 
     def check(self, field: str, value):
         if not isinstance(value, str) or value not in self.options:
-            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
+            raise CaseError(field, f"expected {self.range_text()}, got {shown(value)}")
         return value
 
 
@@ -75,7 +82,7 @@ class Flag:
 
     def check(self, field: str, value):
         if not isinstance(value, bool):
-            raise CaseError(field, f"expected true or false, got {value!r}")
+            raise CaseError(field, f"expected true or false, got {shown(value)}")
         return value
 
 
@@ -96,7 +103,7 @@ class Text:
 
     def check(self, field: str, value):
         if not isinstance(value, str) or not _TEXT.fullmatch(value):
-            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
+            raise CaseError(field, f"expected {self.range_text()}, got {shown(value)}")
         if self.pattern and not re.fullmatch(self.pattern, value):
-            raise CaseError(field, f"expected {self.range_text()}, got {value!r}")
+            raise CaseError(field, f"expected {self.range_text()}, got {shown(value)}")
         return value

@@ -229,6 +229,8 @@ def write_report(folder: Path, summary: dict) -> Path:
         "",
         ensemble_table(pd.read_csv(folder / "confirmation.csv"), surface["factors"]),
         "",
+        *[f"Point {h['run']}: {h['factor']} held at {h['held_at']:.4g}, the bound of its valid range (the step "
+          f"went to {h['wanted']:.4g}).\n" for h in confirmation.get("held_at_bound", [])],
         *_validation_section(folder, val),
     ]
     path = folder / "report.md"

@@ -44,7 +44,7 @@ from .. import reference, stiffness
 from ..case import load_case
 from ..case.factors import ALL_FACTORS, EXTRA_FACTORS, FACTORS, factor, with_factor_values
 from ..doe.anova import analyse_screen
-from ..doe.levels import bounded_to_natural, natural_column_name
+from ..doe.levels import bounded_to_natural, natural_column_name, natural_to_bounded
 from ..doe.plots import half_normal_plot
 from ..errors import CaseError
 from ..jsonsafe import plain
@@ -53,6 +53,7 @@ from ..rsm.solve import least_squares_optimum
 from ..simulate import ensemble as on_packings
 from ..simulate import simulate
 from . import ensemble, steps
+from .lock import campaign_lock
 from .steps import code_name
 from .targets import FEATURES, FIG9, load_targets
 
@@ -297,6 +298,10 @@ class Campaign:
 
     def run(self) -> dict:
         self.folder.mkdir(parents=True, exist_ok=True)
+        with campaign_lock(self.folder):
+            return self._run()
+
+    def _run(self) -> dict:
         cfg = self.config
         summary = {"config": asdict(cfg), "store": str(self.store), "folder": str(self.folder),
                    "targets": [asdict(t) for t in self.targets], "seeds": self.seeds,
@@ -448,11 +453,12 @@ class Campaign:
         self.say(f"[2/5] steepest descent of the objective on {', '.join(carried)}: {cfg.ascent_points} points, "
                  f"key step {step:.3g} coded units (screen objective {ensemble.objective(m0, measured, sigma, 0 * sigma):.3g})")
         scales = [steps.factor_scale(self.centre, c, cfg.half_range) for c in codes]
-        rows = []
+        rows, held = [], []
         for i in range(cfg.ascent_points):
             coded = i * step * direction
-            natural = {factor(c).field: mid + x * unit for c, (mid, unit), x in zip(codes, scales, coded)}
-            natural = steps.clamp_to_valid(natural, codes)
+            wanted = {factor(c).field: mid + x * unit for c, (mid, unit), x in zip(codes, scales, coded)}
+            natural = steps.clamp_to_valid(wanted, codes)
+            held += steps.held_at_bound(wanted, natural, codes, point=i + 1)
             row = {"point": i + 1}
             for c, (mid, unit) in zip(codes, scales):
                 row[code_name(c)] = (natural[factor(c).field] - mid) / unit
@@ -463,19 +469,15 @@ class Campaign:
         cases = [self._case_at(row, codes) for _, row in df.iterrows()]
         df, _ = self._run_points(df, cases, [{"step": "ascent", "point": int(p)} for p in df["point"]], "ascent")
         b = steps.bracket(df["objective"].tolist())
-        lo_row, hi_row = df.iloc[b["low"]], df.iloc[b["high"]]
-        bounds = {}
-        for n in carried:
-            col = natural_column_name(n)
-            a, c = float(lo_row[col]), float(hi_row[col])
-            bounds[n] = (min(a, c), max(a, c))
+        bounds = steps.region_bounds(df, b, carried, {code_name(c): unit for c, (_, unit) in zip(codes, scales)})
         note = (f"least objective: point {b['closest'] + 1} (J = {df['objective'].iloc[b['closest']]:.3g}); "
                 f"region from points {b['low'] + 1} and {b['high'] + 1}")
         if not b["reached"]:
             note += "; the path's least objective is at its end, so the region is around it, not a bracket"
+        note += steps.held_note(held)
         self.say(f"  {note}")
         return {"factors": carried, "direction": dict(zip(carried, direction.tolist())), "key_step": step,
-                "bracket": b, "bounds": bounds, "note": note}
+                "bracket": b, "bounds": bounds, "held_at_bound": held, "note": note}
 
     def surface(self, ascent: dict) -> dict:
         cfg = self.config
@@ -586,10 +588,14 @@ class Campaign:
         lowest = steps.coded_floor([self.centre.get(factor(c).field) for c in codes], bounds)
         single = len(self.targets_fitted) == 1
         target = self.targets_fitted[0]
-        rows, packings = [], []
+        rows, packings, held = [], [], []
         while True:
             natural = bounded_to_natural(np.atleast_2d(point), bounds)[0]
-            values = steps.clamp_to_valid({factor(c).field: float(v) for c, v in zip(codes, natural)}, codes)
+            wanted = {factor(c).field: float(v) for c, v in zip(codes, natural)}
+            values = steps.clamp_to_valid(wanted, codes)
+            if values != wanted:   # the point actually run, so the next step starts from it
+                held += steps.held_at_bound(wanted, values, codes, run=len(rows))
+                point = natural_to_bounded(np.array([values[factor(c).field] for c in codes]), bounds)
             row = {"run": len(rows), **{n: float(x) for n, x in zip(factors, point)},
                    **{natural_column_name(n): values[factor(c).field] for c, n in zip(codes, factors)}}
             means, long = self._run_points(pd.DataFrame([row]), [with_factor_values(self.centre, values)],
@@ -615,7 +621,7 @@ class Campaign:
         self.write_csv(pd.concat(packings, ignore_index=True), "confirmation_packings.csv")
         best = int(np.nanargmin(df["objective"].to_numpy(float)))
         chosen = df.iloc[best]
-        return {"runs": df.to_dict(orient="records"), "chosen": best,
+        return {"runs": df.to_dict(orient="records"), "chosen": best, "held_at_bound": held,
                 "optimum": {n: float(chosen[natural_column_name(n)]) for n in factors},
                 "optimum_coded": [float(chosen[n]) for n in factors]}
 

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ..case.factors import factor
+from ..case.schema import rule_at
 from ..doe.bbd import box_behnken
 from ..doe.levels import bounded_to_natural, natural_column_name
 from ..doe.screen import FractionalFactorial
@@ -76,13 +77,63 @@ def path_step(s_star: float, direction, paper: list[bool], points: int, half_ran
     return float(step)
 
 
+def valid_range(code: str) -> tuple[float, float]:
+    """The closed interval a factor's case field allows: the factor's own ``valid`` range, or
+    the case schema's (an open end such as a stiffness's ``(0, ...`` moved inward by one float
+    step)."""
+    f = factor(code)
+    return f.valid if f.valid is not None else rule_at(f.field).valid_interval()
+
+
 def clamp_to_valid(values: dict[str, float], codes: list[str]) -> dict[str, float]:
-    """Natural values of extra factors clipped into their valid (case schema) range."""
+    """Natural values of the factors clipped into their valid range. Every step that moves
+    factors (the ascent path, the confirmation points) goes through this: a step past a factor's
+    range stops at its bound and the other factors go on, rather than the campaign stopping on a
+    case the schema refuses."""
     out = dict(values)
     for c in codes:
         f = factor(c)
-        if f.valid is not None and f.field in out:
-            out[f.field] = float(np.clip(out[f.field], *f.valid))
+        if f.field in out:
+            out[f.field] = float(np.clip(out[f.field], *valid_range(c)))
+    return out
+
+
+def held_at_bound(wanted: dict[str, float], clamped: dict[str, float], codes: list[str], **where) -> list[dict]:
+    """One record per factor that ``clamp_to_valid`` held at a bound (``where``: e.g. point=3)."""
+    return [{**where, "factor": code_name(c), "wanted": wanted[factor(c).field], "held_at": clamped[factor(c).field]}
+            for c in codes if clamped.get(factor(c).field) != wanted.get(factor(c).field)]
+
+
+def held_note(held: list[dict]) -> str:
+    """The sentence the summary and report add for factors held at a bound ('' for none)."""
+    first: dict[str, dict] = {}
+    for h in held:
+        first.setdefault(h["factor"], h)
+    parts = [f"{n} at {h['held_at']:.4g} (its valid bound) from point {h['point']}" for n, h in first.items()]
+    return "; held at a bound of its valid range: " + ", ".join(parts) if parts else ""
+
+
+def region_bounds(path: pd.DataFrame, bracket: dict, names: list[str], units: dict[str, float]) -> dict:
+    """The response-surface region of each factor: from its level at the bracket's low point to
+    the one at its high point. A factor held at a bound at both (or one the path does not move)
+    would have an empty region; it reaches to the path's nearest distinct level on the inner
+    side, or failing that one coded unit (``units``, natural) each way inside its valid range,
+    so the surface still spans it."""
+    out = {}
+    for n in names:
+        col = path[natural_column_name(n)].to_numpy(float)
+        a, c = col[bracket["low"]], col[bracket["high"]]
+        lo, hi = min(a, c), max(a, c)
+        if lo == hi:
+            lo_ok, hi_ok = valid_range(n.lower())
+            below, above = col[col < lo], col[col > hi]
+            if hi >= hi_ok and below.size:
+                lo = float(below.max())
+            elif lo <= lo_ok and above.size:
+                hi = float(above.min())
+            else:
+                lo, hi = max(lo - units[n], lo_ok), min(hi + units[n], hi_ok)
+        out[n] = (float(lo), float(hi))
     return out
 
 

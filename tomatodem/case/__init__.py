@@ -18,6 +18,9 @@ from .schema import MODEL_LAYERS
 from .validate import bond_type_names, validate
 
 BUILTIN_DIR = Path(__file__).resolve().parent.parent / "cases"
+# A full case is a few kB; a file of tens of MB is not a case, and reading one costs memory for
+# nothing (the only free text, meta.description, is limited to 200 characters).
+MAX_CASE_BYTES = 64_000_000
 
 
 def builtin_names() -> list[str]:
@@ -126,11 +129,22 @@ def load_case(name_or_path: str | Path) -> Case:
         path = BUILTIN_DIR / f"{name_or_path}.toml"
     if not path.is_file():
         raise CaseError("case", f"no case file {str(name_or_path)!r}; built-in cases: {', '.join(builtin_names())}")
+    size = path.stat().st_size
+    if size > MAX_CASE_BYTES:
+        raise CaseError("case", f"{path.name} is {size} bytes; a case file is at most {MAX_CASE_BYTES} bytes")
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise CaseError("case", f"{path.name} is not valid TOML: {exc}") from None
-    return Case(doc)
+    except RecursionError:
+        raise CaseError("case", f"{path.name} nests arrays or inline tables too deeply to read "
+                                "(a case has at most three levels of tables)") from None
+    except ValueError as exc:  # tomllib's own int() refusals, e.g. an integer of over 4300 digits
+        raise CaseError("case", f"{path.name} is not valid TOML: {exc}") from None
+    try:
+        return Case(doc)
+    except RecursionError:  # deep nesting the parser accepted, met while checking a field
+        raise CaseError("case", f"{path.name} nests tables too deeply (a case has at most three levels)") from None
 
 
 def _toml_value(value) -> str:

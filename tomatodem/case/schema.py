@@ -7,6 +7,7 @@ only from closed sets (or, for ``meta``, as plain single-line text that no deck 
 
 from __future__ import annotations
 
+from ..errors import CaseError
 from ..fields import Choice, Flag, Num, Text
 
 LAYER_ORDER = ("pith", "xylem", "epidermis", "uniform")
@@ -138,3 +139,21 @@ OPTIONAL_DEFAULTS = {"output": {"frames": 0}}
 
 # Each effect is a named table of its own parameters: the catalog is tomatodem.effects.EFFECTS
 # (imported by the validator, so this module stays free of an import cycle).
+
+
+def rule_at(field: str):
+    """The rule of a dotted case field, e.g. ``bonds.xylem_xylem.kn_N_m3`` (a bond type's and a
+    layer's fields are the same for every type and layer)."""
+    parts = field.split(".")
+    if len(parts) == 3 and parts[0] == "bonds":
+        spec = BOND_TYPE_FIELDS
+    elif len(parts) == 3 and parts[0] == "layers":
+        spec = LAYER_FIELDS
+    else:
+        spec = SCHEMA
+        for part in parts[:-1]:
+            spec = spec.get(part, {}) if isinstance(spec, dict) else {}
+    rule = spec.get(parts[-1]) if isinstance(spec, dict) else None
+    if rule is None or isinstance(rule, dict):
+        raise CaseError(field, "no such field in the case schema")
+    return rule

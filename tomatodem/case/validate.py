@@ -7,7 +7,7 @@ refused too: a misspelt field silently falling back to a default is how calibrat
 from __future__ import annotations
 
 from ..effects import EFFECTS
-from ..errors import CaseError
+from ..errors import CaseError, shown
 from ..rig import MIN_ARC_SEGMENT_M, corner_turn_rad
 from .schema import BOND_TYPE_FIELDS, LAYER_FIELDS, LAYER_ORDER, MODEL_LAYERS, OPTIONAL_DEFAULTS, OPTIONAL_SCHEMA, SCHEMA
 
@@ -27,7 +27,7 @@ _SURFACE_RTOL = 1e-9
 
 def _table(field: str, value) -> dict:
     if not isinstance(value, dict):
-        raise CaseError(field, f"expected a table, got {type(value).__name__} {value!r}")
+        raise CaseError(field, f"expected a table, got {type(value).__name__} {shown(value)}")
     return value
 
 

@@ -10,7 +10,7 @@ import click
 import numpy as np
 import pandas as pd
 
-from ..errors import CaseError
+from ..errors import CaseError, cut, shown
 from ._output import emit, fail, json_option
 
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
@@ -70,10 +70,20 @@ def parse_pairs(text: str | None, field: str) -> dict[str, float]:
 
 
 def read_table(path: str) -> pd.DataFrame:
+    """A CSV table with a header of distinct names (pandas would rename a repeated one to
+    'X3.1' and every lookup would take the first copy)."""
     try:
-        return pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise CaseError("CSV", f"{path} is not a readable CSV table: {exc}") from None
+        header = pd.read_csv(path, header=None, nrows=1, dtype=str, keep_default_na=False)
+        table = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as exc:
+        raise CaseError("CSV", f"{path} is not a readable CSV table: {cut(str(exc), 300)}") from None
+    names = [str(v).strip() for v in header.iloc[0]]
+    seen = {}
+    for i, name in enumerate(names):
+        if name in seen:
+            raise CaseError("CSV", f"{path}: column {shown(name)} appears twice (columns {seen[name] + 1} and {i + 1})")
+        seen[name] = i
+    return table
 
 
 def records(df: pd.DataFrame) -> list[dict]:

@@ -40,7 +40,11 @@ def _published(spec: str, model):
     df = read_table(spec)
     if not {"term"} <= set(df.columns) or len(df.columns) < 2:
         raise CaseError("compare", "a coefficient CSV needs a 'term' column and a coefficient column")
-    value_col = [c for c in df.columns if c not in ("term", "source")][0]
+    value_cols = [c for c in df.columns if c not in ("term", "source")]
+    if not value_cols:
+        raise CaseError("compare", f"{spec} has no coefficient column beside 'term' (and 'source'); "
+                                   f"columns: {', '.join(map(str, df.columns))}")
+    value_col = value_cols[0]
     coefs = {}
     for term, v in zip(df["term"], df[value_col]):
         try:
@@ -51,6 +55,19 @@ def _published(spec: str, model):
     if missing:
         raise CaseError("compare", f"{spec} lacks terms {', '.join(sorted(missing))}")
     return Path(spec).name, coefs
+
+
+def _refuse_partial_eq11(model) -> None:
+    """A table with some of Eq. 11's factors but not all is most likely Table 5 with a column
+    lost: fitting the rest would answer a different question without saying so."""
+    from .. import reference
+
+    paper = sorted({t for t in reference.eq11() if t != "Intercept" and ":" not in t and "^" not in t})
+    have = set(model.factors)
+    if have < set(paper):
+        missing = [f for f in paper if f not in have]
+        raise CaseError("factors", f"the table has {', '.join(sorted(have))} but not {', '.join(missing)} of the "
+                                   "paper's Eq. 11; list the factors to fit with --factors (or --compare none)")
 
 
 @rsm.command()
@@ -71,7 +88,11 @@ def fit(csv, response, factors, ss_type, compare, tolerance, plot_dir, as_json):
     """Fit the full quadratic model; ANOVA, R2 / adjusted / predicted R2, lack of fit."""
     from ..rsm.fit import compare_coefficients, format_equation
 
+    if not (np.isfinite(tolerance) and tolerance >= 0):
+        raise CaseError("tolerance", f"expected a finite number >= 0, got {tolerance!r}")
     model = _fit(csv, response, factors)
+    if compare == "auto" and factors is None:
+        _refuse_partial_eq11(model)
     anova = model.anova(ss_type)
     stats = model.statistics()
     result = {"response": response, "factors": list(model.factors), "equation": model.equation(),

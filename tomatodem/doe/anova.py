@@ -19,10 +19,32 @@ from .linear import fit_linear
 CODED_NAME = re.compile(r"^X\d+$")
 
 
+# A header that is nearly a coded factor's name (x8, X08, ' X8'): taken for a factor it would be
+# a guess, skipped it would silently drop that factor from the fit.
+_NEAR_CODED = re.compile(r"^\s*[xX]\s*\d+\s*$")
+
+
 def coded_factor_columns(df: pd.DataFrame, factors: list[str] | None = None) -> list[str]:
-    """The coded factor columns: those given, or every column named X<number>."""
+    """The coded factor columns: those given, or every column named X<number>.
+
+    Found by name, the set must be unambiguous: a column that is almost a coded name, or a
+    factor's natural-level column (``x8_N_m3``) without its coded column, is refused rather
+    than the factor being left out of the model.
+    """
+    from .levels import natural_column_name
+
     if factors is None:
-        factors = [c for c in df.columns if CODED_NAME.match(str(c))]
+        names = [str(c) for c in df.columns]
+        factors = [c for c in names if CODED_NAME.match(c)]
+        near = [c for c in names if _NEAR_CODED.match(c) and not CODED_NAME.match(c)]
+        if near:
+            raise CaseError("factors", f"column {near[0]!r} looks like a coded factor but is not named X<number>; "
+                                       "rename it or list the factors with --factors")
+        for c in names:
+            m = re.match(r"^x(\d+)_", c)
+            if m and f"X{m.group(1)}" not in factors and natural_column_name(f"X{m.group(1)}") == c:
+                raise CaseError("factors", f"the table has natural levels {c!r} but no coded column X{m.group(1)}; "
+                                           "add it or list the factors to fit with --factors")
         if not factors:
             raise CaseError("factors", "no columns named X1, X2, ...; name them with --factors")
     missing = [f for f in factors if f not in df.columns]

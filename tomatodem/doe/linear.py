@@ -25,6 +25,8 @@ from scipy import stats
 from ..errors import CaseError
 
 SS_TYPES = ("partial", "sequential")
+# A response whose range is below this fraction of its size is constant up to round-off.
+_NO_VARIATION = 1e-12
 
 
 def _solve(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -126,11 +128,24 @@ def fit_linear(terms: list[str], columns: np.ndarray, y: np.ndarray) -> LinearFi
         raise CaseError("response", f"{len(y)} responses for {columns.shape[0]} runs")
     if not (np.isfinite(columns).all() and np.isfinite(y).all()):
         raise CaseError("response", "all factor levels and responses must be finite numbers")
+    with np.errstate(over="ignore"):
+        constant = len(y) > 0 and np.ptp(y) <= _NO_VARIATION * np.abs(y).max()
+    if constant:
+        # Its SS would be 0 (R2 0/0) or round-off, which the ANOVA would call significant.
+        raise CaseError("response", f"has the same value {y[0]:g} in every row (to {_NO_VARIATION:g} relative): "
+                                    "there is no variation to fit")
     x = np.column_stack([np.ones(len(y)), columns])
     norms = np.linalg.norm(x, axis=0)
     rank = int(np.linalg.matrix_rank(x / np.where(norms > 0, norms, 1.0)))  # scaled, as in _solve
     if rank < x.shape[1]:
         raise CaseError("factors", f"the design cannot estimate all {len(terms)} terms plus intercept (rank {rank})")
-    beta = _solve(x, y)
-    fitted = x @ beta
-    return LinearFit(tuple(terms), beta, fitted, y - fitted, y, x, rank)
+    with np.errstate(over="ignore", invalid="ignore"):
+        beta = _solve(x, y)
+        fitted = x @ beta
+        result = LinearFit(tuple(terms), beta, fitted, y - fitted, y, x, rank)
+        finite = np.isfinite(beta).all() and np.isfinite([result.sst, result.sse]).all()
+    if not finite:
+        row = int(np.argmax(np.abs(y)))
+        raise CaseError("response", f"the sums of squares overflow (largest |value| {y[row]:g} in row {row + 1}): "
+                                    "rescale the column (e.g. another unit)")
+    return result

@@ -75,6 +75,14 @@ def read_meta(directory: Path) -> dict:
 def from_steps(meta: dict, step, force_N, bonds_intact, kinetic_energy_J) -> History:
     """A History from per-sample solver output, with the physical time axis."""
     step = np.asarray(step, dtype=np.int64)
+    # Both solvers sample every output_every steps from 0, so the last sample is the last such
+    # multiple: a history that ends before it is a run that stopped early (a solver that exited 0
+    # after an error, a full disk), not a shorter test.
+    last = (int(meta["n_steps"]) // int(meta["output_every"])) * int(meta["output_every"])
+    if step.size == 0 or step[-1] < last:
+        end = int(step[-1]) if step.size else None
+        raise SolverError(f"the history stops at step {end} of the run's {meta['n_steps']} (last sample due at "
+                          f"step {last}): the run ended early")
     displacement = step * meta["dt_s"] * meta["blade_velocity_m_s"]
     table = pd.DataFrame({
         "time_s": displacement / meta["test_speed_m_s"],

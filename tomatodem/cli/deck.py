@@ -1,5 +1,6 @@
 """`tomatodem deck`: write a runnable deck folder for one solver."""
 
+import shutil
 from pathlib import Path
 
 import click
@@ -37,13 +38,17 @@ def deck(solver, case_name, out, whole, plain_contacts, store, test, as_json):
     tmp = out.with_name(out.name + ".partial")
     if tmp.exists():
         fail(f"--out: {tmp} is left from an interrupted write; remove it first")
-    names = list(request.files)
-    for name, data in request.files.items():
-        (tmp / name).parent.mkdir(parents=True, exist_ok=True)
-        (tmp / name).write_bytes(data)
-    if out.exists():
-        out.rmdir()
-    tmp.rename(out)
+    try:
+        names = list(request.files)
+        for name, data in request.files.items():
+            (tmp / name).parent.mkdir(parents=True, exist_ok=True)
+            (tmp / name).write_bytes(data)
+        if out.exists():
+            out.rmdir()
+        tmp.rename(out)
+    except BaseException:  # a full disk, Ctrl-C: leave nothing half-written
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     argv = profile.argv(out)
     emit({"solver": solver, "folder": str(out), "files": names, "particles": len(specimen.radii),
           "bonds": 0 if plain_contacts else len(specimen.bonds), "run": argv},

@@ -1,4 +1,4 @@
-"""``tomatodem runs``: look into a run store and tidy it (list, show, gc)."""
+"""``tomatodem runs``: look into a run store and tidy it (list, show, gc, release, rerun-failed)."""
 
 from __future__ import annotations
 
@@ -109,3 +109,43 @@ def gc(store_dir, dry_run, as_json):
     lines += [f"  orphan  {p}" for p in removed["orphans"]]
     lines += [f"  temp    tmp/{p}" for p in removed["temp"]]
     emit(dict(removed, store=str(store.path), dry_run=dry_run), as_json, "\n".join(lines))
+
+
+@runs.command("release")
+@click.argument("run_id")
+@store_option
+@json_option
+def release(run_id, store_dir, as_json):
+    """Give back the claim on a run whose owner is gone (e.g. another host that went down)."""
+    store = _open(store_dir)
+    row = store.release_claim(store.resolve(run_id))
+    emit({"run_id": row["run_id"], "released_from": {"host": row["owner_host"], "pid": row["owner_pid"]}}, as_json,
+         f"released {row['run_id'][:12]} (was claimed by pid {row['owner_pid']} on {row['owner_host']}): "
+         "the next command that needs it runs it")
+
+
+@runs.command("rerun-failed")
+@store_option
+@click.option("--failure", type=click.Choice(["crash", "timeout", "blowup", "read", "features", "worker", "launch"]),
+              help="Only failed runs of this kind.")
+@click.option("--jobs", type=click.IntRange(1, 1024), default=1, show_default=True, help="Solver runs at a time.")
+@click.option("--no-progress", is_flag=True)
+@json_option
+def rerun_failed(store_dir, failure, jobs, no_progress, as_json):
+    """Run the store's failed runs again from the decks in their folders (a fixed solver, more memory,
+    a machine that was overloaded). Features are the commands' own: the next campaign reads them."""
+    from ..runner.core import run_all
+    from ..runner.rerun import failed_requests
+
+    store = _open(store_dir)
+    requests, skipped = failed_requests(store, failure)
+    results = run_all(store, requests, jobs=jobs, rerun_failed=True, allow_failed=True,
+                      progress=not no_progress) if requests else []
+    out = {"rerun": [{"run_id": r.run_id, "status": r.status, "reason": r.reason} for r in results],
+           "skipped": [{"run_id": rid, "why": why} for rid, why in skipped]}
+    n_ok = sum(r.ok for r in results)
+    lines = [f"reran {len(results)} failed run(s): {n_ok} done, {len(results) - n_ok} failed again; "
+             f"{len(skipped)} could not be rerun"]
+    lines += [f"  {r.run_id[:12]}  {r.status:6}  {r.reason or ''}" for r in results]
+    lines += [f"  {rid[:12]}  skipped  {why}" for rid, why in skipped]
+    emit(out, as_json, "\n".join(lines))

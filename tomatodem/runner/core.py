@@ -24,11 +24,16 @@ import numpy as np
 from ..errors import CaseError, SolverError
 from .progress import Progress
 from .request import LIMIT_COLUMNS, RunRequest
-from .store import RunStore
+from .store import RunStore, this_host
 
 BACKENDS = ("local", "dask")
 _WAIT_RECHECK_S = 1.0   # how often to ask whether another process finished a run we wait for
 _REDRAW_S = 0.5         # progress refresh (the ETA moves) while nothing finishes
+_VANISHED_RETRIES = 3   # a run whose committed folder keeps disappearing is failed after this
+# A run claimed by a process on another host cannot be checked for life from here. Its owner's
+# own timeout ends it within the request's timeout_s; past that plus this grace it is presumed
+# dead (its host down) and the wait ends with a failure that says so.
+FOREIGN_GRACE_S = 300.0
 
 
 @dataclass(frozen=True)
@@ -152,23 +157,39 @@ def _check_solver_unchanged(request: RunRequest, store: RunStore, rid: str) -> N
                           f"({', '.join(changed)}); nothing was run under the old ids: start again")
 
 
+def _foreign_wait_over(row: dict | None, request: RunRequest, since: dict, now: float,
+                       limit_s: float | None) -> str | None:
+    """Why waiting for another host's claim on a run ends now, or None to keep waiting."""
+    if row is None or row["status"] != "running" or row["owner_host"] == this_host():
+        return None   # our host's owners are checked for life by the store itself
+    rid = row["run_id"]
+    first = since.setdefault(rid, now)
+    limit = request.timeout_s + FOREIGN_GRACE_S if limit_s is None else limit_s
+    if now - first < limit:
+        return None
+    return (f"claimed by pid {row['owner_pid']} on host {row['owner_host']!r}, which has not finished it after "
+            f"{now - first:.0f} s of waiting (limit {limit:g} s); if that process is gone, release the claim "
+            f"with `tomatodem runs release {rid[:12]}` and start again")
+
+
 def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, jobs: int | None = None,
             backend: str = "local", scheduler: Any = None, features: Callable | None = None,
             progress: bool = True, allow_failed: bool = False, rerun_failed: bool = False,
-            progress_stream=None) -> list[RunResult]:
+            progress_stream=None, foreign_wait_s: float | None = None) -> list[RunResult]:
     """Results for ``requests``, in their order; runs only what the store cannot answer.
 
     ``jobs``: solver processes at a time (default: the machine's cores); with the Dask backend,
     the number of workers of a LocalCluster started when ``scheduler`` is None (otherwise the
     cluster's own thread count decides). Identical requests run once. Raises ``RunFailures``
     if any run failed, unless ``allow_failed``. ``rerun_failed`` runs failed runs again even
-    when the failure would repeat.
+    when the failure would repeat. ``foreign_wait_s``: how long to wait for a run another host
+    has claimed (default: the request's timeout_s plus ``FOREIGN_GRACE_S``); then it fails.
     """
     if not isinstance(store, RunStore):
         with RunStore(store) as opened:
             return run_all(opened, requests, jobs=jobs, backend=backend, scheduler=scheduler, features=features,
                            progress=progress, allow_failed=allow_failed, rerun_failed=rerun_failed,
-                           progress_stream=progress_stream)
+                           progress_stream=progress_stream, foreign_wait_s=foreign_wait_s)
     requests = list(requests)
     if jobs is None:
         jobs = os.cpu_count() or 1
@@ -185,15 +206,28 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
     done: dict[str, RunResult] = {}
     queue = deque(by_id)
     waiting: dict[str, float] = {}   # run id -> when to ask the store again
+    foreign_since: dict[str, float] = {}   # run id -> when we first found another host's claim on it
     inflight: dict[str, tuple[Any, Path]] = {}
     ran = 0
     bar = Progress(len(by_id), stream=progress_stream, enabled=progress)
 
+    vanished: dict[str, int] = {}
+
     def finish(rid: str, from_store: bool):
         req = by_id[rid]
         folder = store.folder(rid)
-        marker = store.marker(rid)
-        if marker is None:  # removed since the claim (a concurrent `runs gc`): ask again
+        marker = store.intact(rid)
+        if marker is None:
+            # Removed or damaged since the claim (a concurrent `runs gc`, a hand deletion): give
+            # our claim back, or our own claim would be waited on forever, and ask again.
+            vanished[rid] = vanished.get(rid, 0) + 1
+            if vanished[rid] > _VANISHED_RETRIES:
+                done[rid] = RunResult(rid, "failed", folder, None,
+                                      f"its folder vanished {vanished[rid]} times after being committed "
+                                      "(something keeps deleting runs in this store)", from_store, "read",
+                                      dict(req.label))
+                return
+            store.release(rid)
             queue.append(rid)
             return
         status, failure, reason, feats = judge(req, folder, marker, features)
@@ -215,7 +249,9 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
             for rid, (handle, workdir) in list(inflight.items()):
                 if handle.done():
                     marker = executor.collect(handle, workdir)
-                    store.commit(rid, workdir, marker)
+                    # What the run was, so `runs rerun-failed` can rebuild it from its folder.
+                    req = by_id[rid]
+                    store.commit(rid, workdir, dict(marker, deck=sorted(req.files), limits=dict(req.limits)))
                     del inflight[rid]
                     ran += 1
                     finish(rid, from_store=False)
@@ -229,7 +265,12 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
                 if action == "stored":
                     finish(rid, from_store=True)
                 elif action == "wait":
-                    waiting[rid] = now + _WAIT_RECHECK_S
+                    reason = _foreign_wait_over(store.get(rid), by_id[rid], foreign_since, now, foreign_wait_s)
+                    if reason:
+                        done[rid] = RunResult(rid, "failed", store.folder(rid), None, reason, True, "claimed",
+                                              dict(by_id[rid].label))
+                    else:
+                        waiting[rid] = now + _WAIT_RECHECK_S
                 else:
                     _check_solver_unchanged(by_id[rid], store, rid)
                     if executor is None:

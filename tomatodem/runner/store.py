@@ -72,6 +72,10 @@ def _proc_start(pid: int) -> str | None:
 _HOST = socket.gethostname()
 
 
+def this_host() -> str:
+    return _HOST
+
+
 def _me() -> tuple[str, int, str]:
     pid = os.getpid()
     return _HOST, pid, _proc_start(pid) or ""
@@ -163,6 +167,23 @@ class RunStore:
         except (OSError, ValueError):
             return None
 
+    def intact(self, run_id: str) -> dict | None:
+        """The marker of a finished folder whose files are all there, at the sizes recorded when it
+        was committed; None for a folder that is missing, unfinished or damaged (a hand deletion, a
+        half-finished copy), which is then run again rather than read into a "read" failure. A
+        marker older than the manifest vouches for nothing more than itself."""
+        marker = self.marker(run_id)
+        if marker is None:
+            return None
+        folder = self.folder(run_id)
+        for name, size in marker.get("files", {}).items():
+            try:
+                if (folder / name).stat().st_size != size:
+                    return None
+            except OSError:
+                return None
+        return marker
+
     def get(self, run_id: str) -> dict | None:
         row = self._db.execute("SELECT * FROM runs WHERE run_id = ?", (run_id,)).fetchone()
         return _decode(row) if row else None
@@ -196,7 +217,7 @@ class RunStore:
         """
         rid = request.run_id
         host, pid, start = _me()
-        marker = self.marker(rid)
+        marker = self.intact(rid)
         with self._write():
             row = self._db.execute("SELECT * FROM runs WHERE run_id = ?", (rid,)).fetchone()
             if row is None:
@@ -239,6 +260,22 @@ class RunStore:
                 " WHERE run_id = ? AND status = 'running' AND owner_host = ? AND owner_pid = ?",
                 (run_id, host, pid))
 
+    def release_claim(self, run_id: str) -> dict:
+        """Give back a ``running`` claim whose owner the user says is gone (another host's, which
+        cannot be checked from here). A live owner on this host keeps its claim."""
+        row = self.get(run_id)
+        if row is None or row["status"] != "running":
+            raise CaseError("run_id", f"run {run_id[:12]} is not claimed (status {row and row['status']})")
+        if row["owner_host"] == _HOST and owner_alive(row["owner_host"], row["owner_pid"], row["owner_start"]):
+            raise CaseError("run_id", f"run {run_id[:12]} is being run by pid {row['owner_pid']} on this host, "
+                                      "which is alive: stop that process instead")
+        with self._write():
+            self._db.execute(
+                "UPDATE runs SET status = 'pending', owner_host = NULL, owner_pid = NULL, owner_start = NULL"
+                " WHERE run_id = ? AND status = 'running' AND owner_host IS ? AND owner_pid IS ?",
+                (run_id, row["owner_host"], row["owner_pid"]))
+        return row
+
     def new_workdir(self, run_id: str) -> Path:
         host, pid, start = _me()
         d = self.tmp_dir / f"{run_id}.{host}.{pid}.{start}.{uuid.uuid4().hex[:8]}"
@@ -246,8 +283,12 @@ class RunStore:
         return d
 
     def commit(self, run_id: str, workdir: Path, marker: dict) -> Path:
-        """Write the marker into a finished work folder and move it into place atomically."""
-        write_json_atomic(Path(workdir) / MARKER_NAME, dict(marker, run_id=run_id))
+        """Write the marker, with the folder's manifest, into a finished work folder and move it
+        into place atomically."""
+        workdir = Path(workdir)
+        files = {p.relative_to(workdir).as_posix(): p.stat().st_size for p in sorted(workdir.rglob("*"))
+                 if p.is_file() and p.name != MARKER_NAME}
+        write_json_atomic(workdir / MARKER_NAME, dict(marker, run_id=run_id, files=files))
         final = self.folder(run_id)
         final.parent.mkdir(exist_ok=True)
         trash = None
@@ -285,6 +326,20 @@ class RunStore:
 
         A failed run's row goes with its folder, so the next campaign runs it again.
         """
+        return self.gc_apply(self.gc_plan(), dry_run)
+
+    def gc_plan(self) -> dict:
+        """What ``gc`` would remove as seen now: failed rows and folders with no row."""
+        failed = {r["run_id"]: r["finished_at"] for r in
+                  self._db.execute("SELECT run_id, finished_at FROM runs WHERE status = 'failed'")}
+        known = {r[0] for r in self._db.execute("SELECT run_id FROM runs")}
+        orphans = [folder for shard in sorted(self.runs_dir.iterdir()) if shard.is_dir()
+                   for folder in sorted(shard.iterdir()) if folder.name not in known]
+        return {"failed": failed, "orphans": orphans, "taken_at": time.time()}
+
+    def gc_apply(self, plan: dict, dry_run: bool = False) -> dict:
+        """Remove what ``plan`` found, re-checking each item: a run claimed, rerun or committed
+        since the plan was taken (another process's campaign) is kept."""
         removed = {"failed": [], "orphans": [], "temp": [], "bytes": 0}
 
         def drop(path: Path):
@@ -292,21 +347,32 @@ class RunStore:
             if not dry_run:
                 shutil.rmtree(path, ignore_errors=True)
 
-        failed = [r["run_id"] for r in self._db.execute("SELECT run_id FROM runs WHERE status = 'failed'")]
-        for rid in failed:
-            if self.folder(rid).exists():
+        failed = plan["failed"]
+        if failed and not dry_run:
+            # Rows first, in one transaction, and only those still failed as planned: a rerun
+            # under way has set its row to running and keeps it.
+            with self._write():
+                still = [rid for rid, fin in failed.items() if self._db.execute(
+                    "SELECT 1 FROM runs WHERE run_id = ? AND status = 'failed' AND finished_at IS ?",
+                    (rid, fin)).fetchone()]
+                self._db.executemany("DELETE FROM runs WHERE run_id = ?", [(rid,) for rid in still])
+        else:
+            still = list(failed)
+        for rid in still:
+            marker = self.marker(rid)
+            # The folder the failed row described (or a damaged one without its marker: no run
+            # is ever in progress under runs/), not one a new run has committed since.
+            if self.folder(rid).exists() and (marker is None or marker.get("finished_at") == failed[rid]):
                 drop(self.folder(rid))
             removed["failed"].append(rid)
-        if failed and not dry_run:
-            with self._write():
-                self._db.executemany("DELETE FROM runs WHERE run_id = ? AND status = 'failed'",
-                                     [(rid,) for rid in failed])
-        known = {r[0] for r in self._db.execute("SELECT run_id FROM runs")}
-        for shard in sorted(self.runs_dir.iterdir()):
-            for folder in sorted(shard.iterdir()) if shard.is_dir() else ():
-                if folder.name not in known and folder.name not in failed:
-                    drop(folder)
-                    removed["orphans"].append(str(folder.relative_to(self.path)))
+        for folder in plan["orphans"]:
+            if not folder.is_dir() or self.get(folder.name) is not None:
+                continue   # gone, or claimed since the plan: a run of someone's
+            marker = self.marker(folder.name)
+            if marker is not None and marker.get("finished_at", 0) >= plan["taken_at"]:
+                continue   # committed after the plan
+            drop(folder)
+            removed["orphans"].append(str(folder.relative_to(self.path)))
         for entry in sorted(self.tmp_dir.iterdir()):
             if _stale_temp(entry.name):
                 drop(entry)

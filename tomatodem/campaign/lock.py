@@ -1,0 +1,38 @@
+"""One campaign at a time in a campaign folder.
+
+A campaign reads its own CSVs back between steps (the ascent reads the screen's), so a second
+one writing the same folder would mix two campaigns' results. The lock is an ``flock`` on a file
+in the folder: the kernel drops it when the holding process ends however it ends, so a killed
+campaign never leaves a stale lock to clear by hand.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+from ..errors import CaseError
+
+LOCK_NAME = ".campaign.lock"
+
+
+@contextmanager
+def campaign_lock(folder: Path):
+    """Hold ``folder`` for this process; a CaseError (exit 2) if another process holds it."""
+    path = Path(folder) / LOCK_NAME
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
+            raise CaseError("folder", f"{folder} is in use by another campaign ({holder}); wait for it to "
+                                      "finish or give another --folder") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()} since {time.strftime('%Y-%m-%d %H:%M:%S')}".encode(), 0)
+        yield
+    finally:
+        os.close(fd)   # closing the descriptor releases the lock

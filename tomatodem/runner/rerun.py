@@ -1,0 +1,45 @@
+"""Failed runs rebuilt from their own folders, to run them again (``tomatodem runs rerun-failed``).
+
+A committed folder's marker names its deck files and blow-up limits; with the solver's current
+build they make the request again. Its run id must come out the same: if the build changed,
+the old run cannot be redone under its id, and the command that made it must be run again.
+"""
+
+from __future__ import annotations
+
+from ..errors import CaseError
+from ..solvers import backend
+from .request import RunRequest
+from .store import RunStore
+
+
+def failed_requests(store: RunStore, failure: str | None = None) -> tuple[list[RunRequest], list[tuple[str, str]]]:
+    """(requests to rerun, [(run id, why it cannot be rerun)]) for the store's failed runs."""
+    requests, skipped = [], []
+    for row in store.rows("failed"):
+        if failure is not None and row["failure"] != failure:
+            continue
+        rid = row["run_id"]
+        marker = store.marker(rid)
+        if marker is None or "deck" not in marker:
+            skipped.append((rid, "its folder does not record its deck (missing, or from an older version): "
+                                 "run the command that made it again"))
+            continue
+        folder = store.folder(rid)
+        try:
+            files = {name: (folder / name).read_bytes() for name in marker["deck"]}
+        except OSError as exc:
+            skipped.append((rid, f"a deck file is gone ({exc.filename}): run the command that made it again"))
+            continue
+        template, profile = backend(row["solver"])
+        try:
+            req = RunRequest(files, template, profile, label=row["label"], timeout_s=float(row["timeout_s"]),
+                             threads=int(marker.get("threads", 1)), limits=marker.get("limits", {}))
+        except CaseError as exc:
+            skipped.append((rid, f"its deck is not a valid request: {exc}"))
+            continue
+        if req.run_id != rid:
+            skipped.append((rid, f"the {row['solver']} build changed since it ran: run the command that made it again"))
+            continue
+        requests.append(req)
+    return requests, skipped

@@ -128,17 +128,19 @@ def release(run_id, store_dir, as_json):
 @store_option
 @click.option("--failure", type=click.Choice(["crash", "timeout", "blowup", "read", "features", "worker", "launch"]),
               help="Only failed runs of this kind.")
+@click.option("--timeout-s", type=click.FloatRange(1.0, 30 * 86400.0), default=None,
+              help="A new timeout per run (default: each run's own); more time reruns a timed-out run.")
 @click.option("--jobs", type=click.IntRange(1, 1024), default=1, show_default=True, help="Solver runs at a time.")
 @click.option("--no-progress", is_flag=True)
 @json_option
-def rerun_failed(store_dir, failure, jobs, no_progress, as_json):
+def rerun_failed(store_dir, failure, timeout_s, jobs, no_progress, as_json):
     """Run the store's failed runs again from the decks in their folders (a fixed solver, more memory,
     a machine that was overloaded). Features are the commands' own: the next campaign reads them."""
     from ..runner.core import run_all
     from ..runner.rerun import failed_requests
 
     store = _open(store_dir)
-    requests, skipped = failed_requests(store, failure)
+    requests, skipped = failed_requests(store, failure, timeout_s)
     results = run_all(store, requests, jobs=jobs, rerun_failed=True, allow_failed=True,
                       progress=not no_progress) if requests else []
     out = {"rerun": [{"run_id": r.run_id, "status": r.status, "reason": r.reason} for r in results],

@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import CaseError, SolverError
 from .progress import Progress
 from .request import LIMIT_COLUMNS, RunRequest
-from .store import RunStore, this_host
+from .store import RunStore, owned_by_me, this_host
 
 BACKENDS = ("local", "dask")
 _WAIT_RECHECK_S = 1.0   # how often to ask whether another process finished a run we wait for
@@ -34,6 +34,12 @@ _VANISHED_RETRIES = 3   # a run whose committed folder keeps disappearing is fai
 # own timeout ends it within the request's timeout_s; past that plus this grace it is presumed
 # dead (its host down) and the wait ends with a failure that says so.
 FOREIGN_GRACE_S = 300.0
+
+# Run ids that some run_all of this process is executing right now. A claim by this process on
+# a run that is not among them was abandoned (its folder vanished after the commit, or a call
+# died before giving it back): waiting on it would be waiting on ourselves for ever.
+_RUNNING_HERE: set[str] = set()
+_RUNNING_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -253,6 +259,8 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
                     req = by_id[rid]
                     store.commit(rid, workdir, dict(marker, deck=sorted(req.files), limits=dict(req.limits)))
                     del inflight[rid]
+                    with _RUNNING_LOCK:
+                        _RUNNING_HERE.discard(rid)
                     ran += 1
                     finish(rid, from_store=False)
             now = time.monotonic()
@@ -265,7 +273,14 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
                 if action == "stored":
                     finish(rid, from_store=True)
                 elif action == "wait":
-                    reason = _foreign_wait_over(store.get(rid), by_id[rid], foreign_since, now, foreign_wait_s)
+                    row = store.get(rid)
+                    with _RUNNING_LOCK:
+                        abandoned = row is not None and owned_by_me(row) and rid not in _RUNNING_HERE
+                    if abandoned:
+                        store.release(rid)
+                        queue.append(rid)
+                        continue
+                    reason = _foreign_wait_over(row, by_id[rid], foreign_since, now, foreign_wait_s)
                     if reason:
                         done[rid] = RunResult(rid, "failed", store.folder(rid), None, reason, True, "claimed",
                                               dict(by_id[rid].label))
@@ -276,6 +291,8 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
                     if executor is None:
                         executor = _executor(backend, jobs, scheduler)
                     workdir = store.new_workdir(rid)
+                    with _RUNNING_LOCK:
+                        _RUNNING_HERE.add(rid)
                     handle = executor.submit(by_id[rid], workdir)
                     handle.add_done_callback(lambda _: wake.set())
                     inflight[rid] = (handle, workdir)
@@ -293,6 +310,8 @@ def run_all(store: RunStore | str | Path, requests: Iterable[RunRequest], *, job
             shutil.rmtree(workdir, ignore_errors=True)
         raise
     finally:
+        with _RUNNING_LOCK:
+            _RUNNING_HERE.difference_update(inflight)
         if executor is not None:
             executor.close()
         bar.close()

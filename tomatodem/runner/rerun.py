@@ -13,8 +13,10 @@ from .request import RunRequest
 from .store import RunStore
 
 
-def failed_requests(store: RunStore, failure: str | None = None) -> tuple[list[RunRequest], list[tuple[str, str]]]:
-    """(requests to rerun, [(run id, why it cannot be rerun)]) for the store's failed runs."""
+def failed_requests(store: RunStore, failure: str | None = None,
+                    timeout_s: float | None = None) -> tuple[list[RunRequest], list[tuple[str, str]]]:
+    """(requests to rerun, [(run id, why it cannot be rerun)]) for the store's failed runs, each
+    with its own timeout or ``timeout_s`` (the timeout is not part of a run's id)."""
     requests, skipped = [], []
     for row in store.rows("failed"):
         if failure is not None and row["failure"] != failure:
@@ -33,7 +35,7 @@ def failed_requests(store: RunStore, failure: str | None = None) -> tuple[list[R
             continue
         template, profile = backend(row["solver"])
         try:
-            req = RunRequest(files, template, profile, label=row["label"], timeout_s=float(row["timeout_s"]),
+            req = RunRequest(files, template, profile, label=row["label"], timeout_s=float(timeout_s or row["timeout_s"]),
                              threads=int(marker.get("threads", 1)), limits=marker.get("limits", {}))
         except CaseError as exc:
             skipped.append((rid, f"its deck is not a valid request: {exc}"))

@@ -81,6 +81,12 @@ def _me() -> tuple[str, int, str]:
     return _HOST, pid, _proc_start(pid) or ""
 
 
+def owned_by_me(row: dict) -> bool:
+    """Whether a run's claim is this very process's."""
+    host, pid, start = _me()
+    return (row["owner_host"], row["owner_pid"], row["owner_start"]) == (host, pid, start)
+
+
 def owner_alive(host: str | None, pid: int | None, start: str | None) -> bool:
     """Whether the process that claimed a run still exists.
 

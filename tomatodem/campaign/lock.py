@@ -17,13 +17,19 @@ from pathlib import Path
 from ..errors import CaseError
 
 LOCK_NAME = ".campaign.lock"
+_HELD: set[Path] = set()   # folders this process holds (the CLI takes the lock, then Campaign.run again)
 
 
 @contextmanager
 def campaign_lock(folder: Path):
-    """Hold ``folder`` for this process; a CaseError (exit 2) if another process holds it."""
-    path = Path(folder) / LOCK_NAME
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    """Hold ``folder`` (created if need be) for this process; a CaseError (exit 2) if another
+    process holds it. Re-entrant within a process."""
+    key = Path(folder).resolve()
+    if key in _HELD:
+        yield
+        return
+    key.mkdir(parents=True, exist_ok=True)
+    fd = os.open(key / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -33,6 +39,10 @@ def campaign_lock(folder: Path):
                                       "finish or give another --folder") from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"pid {os.getpid()} since {time.strftime('%Y-%m-%d %H:%M:%S')}".encode(), 0)
-        yield
+        _HELD.add(key)
+        try:
+            yield
+        finally:
+            _HELD.discard(key)
     finally:
         os.close(fd)   # closing the descriptor releases the lock

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import click
 
+from ..campaign.lock import campaign_lock
 from ..campaign.run import Campaign, CampaignConfig
 from ..campaign.targets import FEATURES, FIG9, MAX_FORCE
 from ..case.factors import ALL_FACTORS
@@ -97,8 +98,9 @@ def calibrate(case_name, traditional_case, solver, fidelity, jobs, targets, targ
             config.factors = chosen
         folder = folder or Path("campaigns") / f"{Path(case_name).stem}-{solver}-{fidelity}"
         campaign = Campaign(config, store=store or default_store(), folder=folder, progress=not no_progress)
-        campaign.announce_estimate()
-        summary = campaign.run()
+        with campaign_lock(folder):   # before the estimate's runs: a refused campaign writes nothing
+            campaign.announce_estimate()
+            summary = campaign.run()
     val = summary["validation"]
     emit(result_document(summary), as_json,
          text=("optimum: " + ", ".join(f"{k} = {v:.4g}" for k, v in summary["confirmation"]["optimum"].items())

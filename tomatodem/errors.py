@@ -1,5 +1,6 @@
 """Errors a user can act on. Each names the offending field and what is allowed."""
 
+import math
 import reprlib
 
 # A message quotes the user's value so they can find it, but a 10 MB description or a
@@ -23,10 +24,20 @@ def shown(value) -> str:
     """A user's value quoted in a message: its repr, cut to SHOWN_CHARS."""
     if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 256:
         # repr of a huge int is slow and, past 4300 digits, refused by Python itself.
-        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+        return f"an integer of {_digits(abs(value))} digits"
     if isinstance(value, (dict, list, tuple)):
         return cut(_SHORT.repr(value), SHOWN_CHARS)  # depth- and length-limited: nesting never recurses far
     return cut(repr(value), SHOWN_CHARS)
+
+
+def _digits(n: int) -> int:
+    """Decimal digits of a positive int, without str() (refused past 4300 digits)."""
+    d = int(math.log10(n))   # may be one off through float rounding: corrected exactly below
+    if 10**d > n:
+        d -= 1
+    elif 10 ** (d + 1) <= n:
+        d += 1
+    return d + 1
 
 
 class CaseError(ValueError):

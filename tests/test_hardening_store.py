@@ -16,7 +16,7 @@ from click.testing import CliRunner
 from tomatodem.case import load_case
 from tomatodem.cli import cli
 from tomatodem.runner import RunStore, run_all
-from tomatodem.shear import PackingCache, shear_request
+from tomatodem.simulate import PackingCache, deck_request
 
 from test_runner_deck import needs_liggghts, settle_request
 
@@ -42,7 +42,7 @@ def within(seconds: float, fn):
 def tiny_shear(store_path: Path, **kwargs):
     """A real blade shear request on the tiny case, over a 1 mm stroke (a second or two)."""
     case = load_case(TINY).with_values({"test.stroke_m": 1e-3})
-    return shear_request(case, "liggghts", PackingCache(store_path).specimen(case), **kwargs)
+    return deck_request(case, "liggghts", PackingCache(store_path).specimen(case), **kwargs)
 
 
 def test_own_claim_left_by_a_vanished_folder_is_released_and_redone(tmp_path):

@@ -136,13 +136,10 @@ def release(run_id, store_dir, as_json):
 def rerun_failed(store_dir, failure, timeout_s, jobs, no_progress, as_json):
     """Run the store's failed runs again from the decks in their folders (a fixed solver, more memory,
     a machine that was overloaded). Features are the commands' own: the next campaign reads them."""
-    from ..runner.core import run_all
-    from ..runner.rerun import failed_requests
+    from ..runner.rerun import rerun_failed as rerun
 
     store = _open(store_dir)
-    requests, skipped = failed_requests(store, failure, timeout_s)
-    results = run_all(store, requests, jobs=jobs, rerun_failed=True, allow_failed=True,
-                      progress=not no_progress) if requests else []
+    results, skipped = rerun(store, failure, timeout_s, jobs, progress=not no_progress)
     out = {"rerun": [{"run_id": r.run_id, "status": r.status, "reason": r.reason} for r in results],
            "skipped": [{"run_id": rid, "why": why} for rid, why in skipped]}
     n_ok = sum(r.ok for r in results)

@@ -45,3 +45,14 @@ def failed_requests(store: RunStore, failure: str | None = None,
             continue
         requests.append(req)
     return requests, skipped
+
+
+def rerun_failed(store: RunStore, failure: str | None = None, timeout_s: float | None = None, jobs: int = 1,
+                 progress: bool = True) -> tuple[list, list[tuple[str, str]]]:
+    """(results of the failed runs run again, [(run id, why it could not be)])."""
+    from .core import run_all
+
+    requests, skipped = failed_requests(store, failure, timeout_s)
+    results = run_all(store, requests, jobs=jobs, rerun_failed=True, allow_failed=True,
+                      progress=progress) if requests else []
+    return results, skipped

@@ -11,12 +11,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from tomatodem.campaign import steps
 from tomatodem.campaign.lock import LOCK_NAME
 from tomatodem.case.schema import rule_at
-from tomatodem.doe.ascent import ascent_path
 from tomatodem.errors import CaseError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -24,50 +24,38 @@ TINY = ROOT / "reference" / "measured" / "tiny-case.toml"
 TOMATODEM = Path(sys.executable).with_name("tomatodem")
 
 
-def test_factor_ranges_are_the_schemas_with_open_ends_moved_inward():
-    ranges = steps.factor_ranges(["X21", "X3"])
-    assert ranges["X21"] == (np.nextafter(0.0, 1.0), 0.01)          # bonds.radius_m: (0, 0.01] m
-    assert ranges["X3"] == (np.nextafter(0.0, 1.0), 1e16)           # bonds.xylem_xylem.kn_N_m3: (0, 1e16]
+def test_valid_ranges_are_the_schemas_with_open_ends_moved_inward():
+    assert steps.valid_range("x21") == (np.nextafter(0.0, 1.0), 0.01)   # bonds.radius_m: (0, 0.01] m
+    assert steps.valid_range("x3") == (np.nextafter(0.0, 1.0), 1e16)    # bonds.xylem_xylem.kn_N_m3: (0, 1e16]
+    assert steps.valid_range("x23") == (1.0, 1.95)                      # an extra factor's own range
     assert rule_at("bonds.pith_xylem.tau_max_Pa").hi == 1e13 and rule_at("fidelity.speedup").lo == 1.0
     with pytest.raises(CaseError, match="no such field"):
         rule_at("bonds.radius")
 
 
-def test_clamp_values_holds_a_factor_at_its_bound_and_leaves_the_others():
-    values, held = steps.clamp_values({"X21": 0.011, "X3": 2.4e8}, steps.factor_ranges(["X21", "X3"]))
-    assert values == {"X21": 0.01, "X3": 2.4e8} and held == {"X21": 0.01}
-    values, held = steps.clamp_values({"X21": -1e-5}, steps.factor_ranges(["X21"]))
-    assert values["X21"] > 0 and held == {"X21": values["X21"]}
-
-
-def test_an_ascent_past_a_bound_stops_there_and_the_other_factor_goes_on():
-    # The tiny case's path as reproduced in issue 22: the bond radius rising past 0.01 m.
-    centres = {"X21": 3.25e-4, "X3": 2e8}
-    path = ascent_path({"X21": 1.0, "X3": 0.5}, centres, points=6, half_range=0.2, key_step=40.0)
-    assert path["x21_m"].max() > 0.01
-    clamped, held = steps.clamp_path(path, centres, steps.factor_ranges(["X21", "X3"]), 0.2)
-    over = path["x21_m"] > 0.01
-    assert (clamped.loc[over, "x21_m"] == 0.01).all() and (clamped.loc[~over, "x21_m"] == path.loc[~over, "x21_m"]).all()
-    # Coded levels follow the level actually run: X = (x / centre - 1) / half_range.
-    assert clamped.loc[over, "X21"].to_numpy() == pytest.approx((0.01 / 3.25e-4 - 1) / 0.2)
-    assert (clamped["x3_N_m3"] == path["x3_N_m3"]).all()
-    assert [h["point"] for h in held] == path.loc[over, "point"].tolist() and {h["factor"] for h in held} == {"X21"}
-    note = steps.held_note(held)
-    assert f"X21 at 0.01 (its valid bound) from point {held[0]['point']}" in note and steps.held_note([]) == ""
+def test_a_step_past_a_bound_is_held_there_and_reported_and_the_others_go_on():
+    # The tiny case's path as reproduced in issue 22: the bond radius rising to 0.01106 m.
+    wanted = {"bonds.radius_m": 0.011057834185563517, "bonds.xylem_xylem.kn_N_m3": 2.4e8}
+    clamped = steps.clamp_to_valid(wanted, ["x21", "x3"])
+    assert clamped == {"bonds.radius_m": 0.01, "bonds.xylem_xylem.kn_N_m3": 2.4e8}
+    held = steps.held_at_bound(wanted, clamped, ["x21", "x3"], point=6)
+    assert held == [{"point": 6, "factor": "X21", "wanted": 0.011057834185563517, "held_at": 0.01}]
+    assert steps.held_note(held) == "; held at a bound of its valid range: X21 at 0.01 (its valid bound) from point 6"
+    assert steps.held_note([]) == ""
+    low = steps.clamp_to_valid({"bonds.radius_m": -1e-5}, ["x21"])["bonds.radius_m"]
+    assert 0 < low < 1e-300
 
 
 def test_a_region_pinned_at_a_bound_reaches_back_to_the_paths_last_free_level():
-    centres = {"X21": 3.25e-4, "X3": 2e8}
-    path = ascent_path({"X21": 1.0, "X3": 0.5}, centres, points=6, half_range=0.2, key_step=40.0)
-    clamped, _ = steps.clamp_path(path, centres, steps.factor_ranges(["X21", "X3"]), 0.2)
-    last_free = float(clamped.loc[clamped["x21_m"] < 0.01, "x21_m"].max())
-    pinned = {"closest": 4, "low": 4, "high": 5, "reached": False}   # two points both at the bound
-    bounds = steps.region_bounds(clamped, pinned, ["X21", "X3"], steps.factor_ranges(["X21", "X3"]), 0.2)
-    assert bounds["X21"] == (last_free, 0.01)
-    assert bounds["X3"] == (clamped["x3_N_m3"].iloc[4], clamped["x3_N_m3"].iloc[5])
-    # A factor the path never moves gets one half-range around its level, inside its range.
-    flat = clamped.assign(x3_N_m3=2e8)
-    assert steps.region_bounds(flat, pinned, ["X3"], steps.factor_ranges(["X3"]), 0.2)["X3"] == (1.6e8, 2.4e8)
+    radii = [3.25e-4, 0.0026, 0.0052, 0.0078, 0.01, 0.01]          # the last two held at the bound
+    stiff = [2e8, 3e8, 4e8, 5e8, 6e8, 7e8]
+    path = pd.DataFrame({"point": range(1, 7), "x21_m": radii, "x3_N_m3": stiff})
+    pinned = {"closest": 4, "low": 4, "high": 5, "reached": False}
+    bounds = steps.region_bounds(path, pinned, ["X21", "X3"], {"X21": 6.5e-5, "X3": 4e7})
+    assert bounds == {"X21": (0.0078, 0.01), "X3": (6e8, 7e8)}
+    # A factor the path never moves gets one coded unit each way.
+    flat = path.assign(x3_N_m3=2e8)
+    assert steps.region_bounds(flat, pinned, ["X3"], {"X3": 4e7})["X3"] == (1.6e8, 2.4e8)
 
 
 def test_a_second_campaign_in_a_held_folder_exits_2_and_writes_nothing(tmp_path):

@@ -25,8 +25,6 @@ from scipy import stats
 from ..errors import CaseError
 
 SS_TYPES = ("partial", "sequential")
-# A response whose range is below this fraction of its size is constant up to round-off.
-_NO_VARIATION = 1e-12
 
 
 def _solve(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -128,12 +126,6 @@ def fit_linear(terms: list[str], columns: np.ndarray, y: np.ndarray) -> LinearFi
         raise CaseError("response", f"{len(y)} responses for {columns.shape[0]} runs")
     if not (np.isfinite(columns).all() and np.isfinite(y).all()):
         raise CaseError("response", "all factor levels and responses must be finite numbers")
-    with np.errstate(over="ignore"):
-        constant = len(y) > 0 and np.ptp(y) <= _NO_VARIATION * np.abs(y).max()
-    if constant:
-        # Its SS would be 0 (R2 0/0) or round-off, which the ANOVA would call significant.
-        raise CaseError("response", f"has the same value {y[0]:g} in every row (to {_NO_VARIATION:g} relative): "
-                                    "there is no variation to fit")
     x = np.column_stack([np.ones(len(y)), columns])
     norms = np.linalg.norm(x, axis=0)
     rank = int(np.linalg.matrix_rank(x / np.where(norms > 0, norms, 1.0)))  # scaled, as in _solve

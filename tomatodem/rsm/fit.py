@@ -28,6 +28,9 @@ from ..doe.anova import coded_factor_columns, response_column
 from ..doe.linear import LinearFit, fit_linear
 from ..errors import CaseError
 
+# A response whose range is below this fraction of its size is constant up to round-off.
+_NO_VARIATION = 1e-12
+
 
 def quadratic_terms(factors: list[str]) -> list[str]:
     return (
@@ -179,6 +182,13 @@ def fit_second_order(df: pd.DataFrame, response: str, factors: list[str] | None 
     if not np.isfinite(x).all():
         raise CaseError("factors", "coded levels must be finite numbers in every row")
     y = response_column(df, response)
+    with np.errstate(over="ignore"):
+        constant = len(y) > 0 and np.ptp(y) <= _NO_VARIATION * np.abs(y).max()
+    if constant:
+        # Its SS would be 0 (R2 0/0) or round-off, which the ANOVA would call significant. (A
+        # screen's constant response is the screen's business: all effects 0, none significant.)
+        raise CaseError("response", f"has the same value {y[0]:g} in every row (to {_NO_VARIATION:g} relative): "
+                                    "there is no variation to fit")
     fit = fit_linear(quadratic_terms(factors), quadratic_columns(x), y)
     return SecondOrderModel(tuple(factors), response, fit, x)
 

@@ -131,6 +131,13 @@ def fit_linear(terms: list[str], columns: np.ndarray, y: np.ndarray) -> LinearFi
     rank = int(np.linalg.matrix_rank(x / np.where(norms > 0, norms, 1.0)))  # scaled, as in _solve
     if rank < x.shape[1]:
         raise CaseError("factors", f"the design cannot estimate all {len(terms)} terms plus intercept (rank {rank})")
-    beta = _solve(x, y)
-    fitted = x @ beta
-    return LinearFit(tuple(terms), beta, fitted, y - fitted, y, x, rank)
+    with np.errstate(over="ignore", invalid="ignore"):
+        beta = _solve(x, y)
+        fitted = x @ beta
+        result = LinearFit(tuple(terms), beta, fitted, y - fitted, y, x, rank)
+        finite = np.isfinite(beta).all() and np.isfinite([result.sst, result.sse]).all()
+    if not finite:
+        row = int(np.argmax(np.abs(y)))
+        raise CaseError("response", f"the sums of squares overflow (largest |value| {y[row]:g} in row {row + 1}): "
+                                    "rescale the column (e.g. another unit)")
+    return result

@@ -8,7 +8,7 @@ import click
 from ..case import load_case
 from ..diagnosis import report
 from ..diagnosis.core import GRID_POINTS, Simulator, diagnose as run_diagnosis
-from ..diagnosis.measured import load_measured
+from ..diagnosis.measured import check_window, load_measured
 from ..diagnosis.recalibrate import RESPONSES
 from ..effects import EFFECTS_CATALOG
 from ..errors import CaseError
@@ -46,14 +46,23 @@ def _positive(field, value):
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run store (default: $TOMATODEM_STORE or ./runs).")
 @click.option("--no-progress", is_flag=True)
+@click.option("--check", "check_only", is_flag=True,
+              help="Only check the case and the measured file (exit 2 naming what is wrong); run nothing, write nothing.")
 @json_option
 def diagnose(case_name, measured_path, solver, out, candidates, grid_points, force_sd_N, time_sd_s, recalibrate_on,
-             jobs, store, no_progress, as_json):
+             jobs, store, no_progress, check_only, as_json):
     """Fit each missing effect to MEASURED, keep the one that beats the noise, report before/after."""
     case = load_case(case_name)
     _positive("peak-force-sd", force_sd_N)
     _positive("peak-time-sd", time_sd_s)
     measured = load_measured(measured_path, case.test.speed_m_s)
+    check_window(measured, case)
+    if check_only:
+        n = measured.time_s.size if measured.kind == "curve" else len(measured.peaks) // 2
+        emit({"measured": measured.source, "kind": measured.kind, "samples": n, "ok": True}, as_json,
+             text=f"{measured.source}: a {measured.kind} of {n} {'samples' if measured.kind == 'curve' else 'peaks'}, "
+                  f"within the stroke of {case.meta.name}: ok")
+        return
     out = out or Path(f"diagnosis-{case.meta.name}")
     sim = Simulator(store or default_store(), solver, jobs=jobs, progress=not no_progress)
     d = run_diagnosis(case, measured, sim, candidates=list(candidates) or None, force_sd_N=force_sd_N,

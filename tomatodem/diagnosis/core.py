@@ -31,6 +31,7 @@ from ..errors import CaseError
 from ..features import smoothing_window
 from ..simulate import PackingCache, deck_request, simulate
 from . import stats
+from .measured import check_window
 from .recalibrate import RESPONSES, Recalibration, recalibrate
 from .targets import CurveTarget, PeaksTarget
 
@@ -207,6 +208,7 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
     force, ``max_force_N``), restored after a physical effect is added."""
     if recalibrate_on not in RESPONSES:
         raise CaseError("recalibrate-on", f"expected one of {', '.join(RESPONSES)}, got {recalibrate_on!r}")
+    check_window(measured, case)   # before any solver run
     declared = case.effects.to_dict()
     unknown = [n for n in (candidates or []) if n not in EFFECTS_CATALOG]
     if unknown:

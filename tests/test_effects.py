@@ -7,7 +7,7 @@ import pytest
 
 from tomatodem.case import load_case
 from tomatodem.effects import (EFFECTS, EFFECTS_CATALOG, MEASUREMENT, PHYSICAL, anisotropic, apply_physical,
-                               axial_factor, compliance_times, hollow, measured_curve, offset_times, physical_only,
+                               axial_factor, compliance_times, hollow, low_pass, measured_curve, offset_times, physical_only,
                                sample, with_effects)
 from tomatodem.errors import CaseError
 from tomatodem.specimen import build_specimen
@@ -75,10 +75,50 @@ def test_offset_shifts_every_time_and_measured_curve_orders_compliance_first():
     assert got.tolist() == [0.5, 3.5, 3.5]             # t + F/2 (running max), then + 0.5
 
 
-def test_sample_is_zero_before_the_curve_and_holds_its_end():
-    t = np.array([1.0, 2.0])
-    f = np.array([3.0, 5.0])
-    assert sample(t, f, [0.0, 1.5, 9.0]).tolist() == [0.0, 4.0, 5.0]
+def test_sample_holds_the_first_force_before_the_curve_and_the_last_after():
+    # a simulated curve starts at zero force (the blade's gap); through a load cell's zero offset
+    # the recorder reads the offset before contact too
+    t = np.array([1.0, 2.0, 3.0])
+    assert sample(t, [0.0, 4.0, 5.0], [0.0, 1.5, 9.0]).tolist() == [0.0, 2.0, 5.0]
+    assert sample(t, [0.7, 4.7, 5.7], [0.0, 1.5, 9.0]).tolist() == [0.7, 2.7, 5.7]
+
+
+def test_the_low_pass_step_response_is_one_minus_exp():
+    # an RC filter at rest, a unit input from just after t = 0: y(t) = 1 - exp(-t / tau) exactly,
+    # on an uneven axis too
+    t = np.concatenate([[0.0], np.sort(np.random.default_rng(4).uniform(0.0, 1.0, 300))])
+    x = np.where(t > 0, 1.0, 0.0)
+    tau = 0.07
+    assert low_pass(t, x, tau) == pytest.approx(1.0 - np.exp(-t / tau), abs=1e-12)
+
+
+def test_the_low_pass_on_an_even_axis_matches_scipy_lfilter():
+    from scipy.signal import lfilter
+
+    dt, tau = 2e-3, 0.03
+    t = np.arange(0.0, 2.0, dt)
+    x = np.sin(7 * t) + (t > 0.8) * 2.0
+    a = math.exp(-dt / tau)
+    ref, _ = lfilter([1 - a], [1, -a], x[1:], zi=[a * x[0]])
+    assert low_pass(t, x, tau)[1:] == pytest.approx(ref, abs=1e-12)
+    assert low_pass(t, x, 0.0).tolist() == x.tolist()
+    # a standing time passes the force on unchanged
+    assert low_pass([0.0, 1.0, 1.0], [0.0, 4.0, 1.0], 1.0)[2] == pytest.approx(low_pass([0.0, 1.0], [0.0, 4.0], 1.0)[1])
+
+
+def test_zero_offset_adds_a_constant_and_the_chain_order():
+    t = np.array([0.0, 1.0, 2.0])
+    f = np.array([0.0, 4.0, 2.0])
+    got_t, got_f = measured_curve(t, f, {"zero_offset": {"force_N": 0.5}, "trigger_offset": {"offset_s": 1.0}}, 1.0)
+    assert got_f.tolist() == [0.5, 4.5, 2.5] and got_t.tolist() == [1.0, 2.0, 3.0]
+    # before the recording's first sample, the offset is read
+    assert sample(got_t, got_f, [0.0]).tolist() == [0.5]
+    # compliance uses the true force, not the offset one; the filter works on the recorded time
+    chain = {"compliance": {"stiffness_N_m": 2.0}, "load_cell_filter": {"time_constant_s": 0.5},
+             "zero_offset": {"force_N": 1.0}}
+    ct, cf = measured_curve(t, f, chain, 1.0)
+    assert ct.tolist() == compliance_times(t, f, 2.0, 1.0).tolist()
+    assert cf == pytest.approx(low_pass(ct, f, 0.5) + 1.0)
 
 
 def test_axial_factor_against_the_angle():
@@ -135,3 +175,16 @@ def test_apply_physical_maps_fields_and_leaves_measurement_effects_out(small):
     assert "compliance" not in physical_only(declared).effects
     assert "bond_damping" in physical_only(declared).effects
     assert apply_physical(case, spec) == (case, spec)
+
+
+def test_every_effect_has_a_typical_range_with_its_source_and_flags_a_value_outside():
+    for e in EFFECTS_CATALOG.values():
+        assert e.typical is not None and e.typical.source and e.typical.lo <= e.typical.hi, e.name
+        mid = math.sqrt(e.typical.lo * e.typical.hi) if e.typical.lo > 0 else (e.typical.lo + e.typical.hi) / 2
+        assert e.typical.flag(e.name, mid) is None
+    # the paper's peaks once gave a machine compliance of 8,567 N/m (issue 20)
+    flag = EFFECTS_CATALOG["compliance"].typical.flag("compliance", 8567.0)
+    assert flag.startswith("compliance 8.57 kN/m is below the typical 100 kN/m")
+    assert "far softer than a testing machine" in flag and "deformation of the specimen" in flag
+    assert EFFECTS_CATALOG["zero_offset"].typical.flag("zero_offset", 0.5) is None
+    assert "force level the model lacks" in EFFECTS_CATALOG["zero_offset"].typical.flag("zero_offset", 4.0)

@@ -37,6 +37,33 @@ class Effect:
     signature: str              # what the effect does to a force curve
     maps_onto: str | None = None  # the case field a physical effect sets, if it is one field
     log_search: bool = False    # search ``fit`` on a log scale (stiffnesses, ratios)
+    typical: Typical | None = None  # the range a real test's value lies in, and what a value outside means
+
+
+@dataclass(frozen=True)
+class Typical:
+    """Where a fitted value of an effect is plausible as that effect, the source of the range, and
+    the likelier reading of a value below or above it (docs/diagnosis.md, "Plausibility")."""
+    lo: float
+    hi: float
+    unit: str
+    source: str
+    below: str                  # what a fitted value under ``lo`` more likely stands for
+    above: str                  # ... over ``hi``
+
+    def flag(self, label: str, value: float) -> str | None:
+        """None inside the range; else a sentence naming the value, the range and the likelier reading."""
+        if self.lo <= value <= self.hi:
+            return None
+        side, reading = ("below", self.below) if value < self.lo else ("above", self.above)
+        return (f"{label} {_si(value, self.unit)} is {side} the typical {_si(self.lo, self.unit)} .. "
+                f"{_si(self.hi, self.unit)} ({self.source})" + (f": {reading}" if reading else ""))
+
+
+def _si(value: float, unit: str) -> str:
+    if unit == "N/m" and abs(value) >= 1e3:
+        return f"{value / 1e3:.3g} kN/m" if abs(value) < 1e6 else f"{value / 1e6:.3g} MN/m"
+    return f"{value:.3g} {unit}".rstrip()
 
 
 EFFECTS_CATALOG: dict[str, Effect] = {e.name: e for e in (
@@ -46,44 +73,100 @@ EFFECTS_CATALOG: dict[str, Effect] = {e.name: e for e in (
         fit="stiffness_N_m", search=(1e2, 1e8), log_search=True,
         signature="the crosshead travels blade travel + F/k, so every sample is late by F/(k v): "
                   "a peak is delayed in proportion to its force, the rise gets shallower, a drop "
-                  "after a peak becomes a vertical snap-back"),
+                  "after a peak becomes a vertical snap-back",
+        typical=Typical(1e5, 1e9, "N/m", "a universal testing machine's load train is 1e5 N/m or stiffer: the "
+                        "maize brace-root bending data set shows slopes up to 151 N/mm, which needs a load train "
+                        "of at least 1.5e5 N/m",
+                        below="far softer than a testing machine: it stands for deformation of the specimen before "
+                              "failure that the model lacks (crushing under the blade, a soft support), not for the machine",
+                        above="stiffer than any load train: the delay it fits is within round-off of none")),
     Effect(
         "trigger_offset", MEASUREMENT,
         {"offset_s": Num(-100.0, 100.0, "s", "recorded time minus model time (recording started early: > 0)")},
         fit="offset_s", search=(-2.0, 2.0),
-        signature="all times shift by t0, peaks by the same amount whatever their force"),
+        signature="all times shift by t0, peaks by the same amount whatever their force",
+        typical=Typical(-0.5, 0.5, "s", "a recorder started by hand or on a force threshold is off by the blade's "
+                        "approach, 0.1 s for the paper's 0.2 mm gap at 2 mm/s, or by a few samples",
+                        below="the blade meets the stem later than the case's geometry says: likelier a larger gap "
+                              "or a thinner stem than the case's",
+                        above="the blade meets the stem earlier than the case's geometry says: likelier a smaller "
+                              "gap or a thicker stem than the case's")),
+    Effect(
+        "zero_offset", MEASUREMENT,
+        {"force_N": Num(-1e4, 1e4, "N", "constant force the load cell adds to every sample (preload, tare error)")},
+        fit="force_N", search=(-10.0, 10.0),
+        signature="every sample reads F0 more, before contact too: the curve starts at F0 instead of 0 and "
+                  "every peak is F0 higher, its time unchanged",
+        typical=Typical(-1.0, 1.0, "N", "real testing-machine files begin at a preload: 0.2-0.9 N at the first "
+                        "sample of the maize brace-root bending curves",
+                        below="a force level the model has too much of over the whole curve: likelier a "
+                              "calibration that is too strong than a tare error",
+                        above="a force level the model lacks over the whole curve (a sustained friction, a "
+                              "stronger tissue): likelier physical than a tare error")),
+    Effect(
+        "load_cell_filter", MEASUREMENT,
+        {"time_constant_s": Num(0.0, 100.0, "s", "first-order low-pass of the load cell's conditioner (1 / (2 pi f_c))")},
+        fit="time_constant_s", search=(1e-4, 1.0), log_search=True,
+        signature="the force is smoothed over tau: peaks come later by about tau and lower, a drop becomes an "
+                  "exponential decay; a slow rise is unchanged",
+        typical=Typical(1e-4, 0.05, "s", "load-cell conditioners filter at 3 Hz to 1 kHz (tau = 1 / (2 pi f_c)); "
+                        "a quasi-static test records at 10-1000 Hz",
+                        below="no smoothing the recorder could show",
+                        above="smoother than a load cell's filter: likelier a failure that spreads more gradually "
+                              "through the tissue than the model's (progressive damage the model lacks)")),
     Effect(
         "bond_damping", PHYSICAL,
         {"damping_ratio": Num(0.0, 1.0, "", "viscous bond damping as a fraction of critical")},
         fit="damping_ratio", search=(0.0, 1.0), maps_onto="bonds.damping_ratio",
         signature="a rate-dependent force added to the elastic one: the whole curve rises, more at "
-                  "higher blade speed (it scales with speed), fewer bonds break"),
+                  "higher blade speed (it scales with speed), fewer bonds break",
+        typical=Typical(0.0, 0.3, "", "the bond fix's viscous term is a numerical dashpot; bonded-particle models "
+                        "of plant tissue use a few tenths of critical at most (the project's judgement: no measured "
+                        "damping ratio of stem tissue is known to it)",
+                        below="", above="more damping than tissue has: likelier a force level the calibration "
+                                        "misses (bonds too soft) that the dashpots make up for")),
     Effect(
         "blade_friction", PHYSICAL,
         {"static_friction": Num(0.0, 10.0, "", "stem-on-steel static friction coefficient")},
         fit="static_friction", search=(0.2, 1.2), maps_onto="contact.stem_steel.static_friction",
         signature="tissue dragged along the blade faces: a post-peak tail that does not fall to zero, "
-                  "little change before the first peak"),
+                  "little change before the first peak",
+        typical=Typical(0.2, 0.8, "", "plant tissue on steel: the paper's calibrated stem-steel static friction "
+                        "is 0.62 (Table 1); wet tissue on polished steel is lower",
+                        below="less friction than wet tissue on steel: likelier no tail to explain",
+                        above="more friction than tissue on steel: likelier debris jammed between blade and anvil")),
     Effect(
         "blade_edge", PHYSICAL,
         # From 50 um, the case's floor: a rounding far below the smallest particle is a sharp edge
         # to the stem. On a blunt blade the case rules may refuse the low end (tomatodem/rig.py).
         {"edge_radius_m": Num(5e-5, 0.01, "m", "rounding radius of the blade edge (bluntness)")},
         fit="edge_radius_m", search=(5e-5, 4e-4), maps_onto="blade.edge_radius_m",
-        signature="a blunt edge crushes before it cuts: a later, higher first peak and a steeper rise"),
+        signature="a blunt edge crushes before it cuts: a later, higher first peak and a steeper rise",
+        typical=Typical(5e-5, 2e-4, "m", "a sharpened cutting blade's edge is rounded to some tens of micrometres; "
+                        "a worn one to a few tenths of a millimetre (the project's judgement)",
+                        below="", above="blunter than a cutting blade: likelier crushing of tissue the model lacks "
+                                        "(too weak in compression), or debris jammed in the anvil slot")),
     Effect(
         "anisotropy", PHYSICAL,
         {"axial_ratio": Num(0.05, 20.0, "", "axial / radial bond kn, ks, sigma_max, tau_max")},
         fit="axial_ratio", search=(0.5, 4.0), log_search=True,
         signature="bonds along the stem axis x scaled by 1 + (ratio - 1) cos^2(theta): the blade "
                   "cuts across axial bonds, so the peak forces change, and the ratio of first to "
-                  "second peak with them"),
+                  "second peak with them",
+        typical=Typical(1.0, 4.0, "", "stem tissue is stiffer and stronger along the fibres than across "
+                        "(axial / radial ratios of a few; the project's judgement for tomato stems)",
+                        below="weaker along the stem than across it, unlike fibrous tissue: likelier a peak-ratio "
+                              "the model's layers get wrong",
+                        above="more anisotropic than stem tissue: likelier a layer's stiffness the calibration got wrong")),
     Effect(
         "void_pith", PHYSICAL,
         {"void_radius_m": Num(0.0, 0.1, "m", "radius of the hollow core of the pith")},
         fit="void_radius_m", search=(0.0, 1.6e-3),
         signature="a hollow stem: the force drops while the blade crosses the core (between the "
-                  "two peaks), the second peak comes from less tissue"),
+                  "two peaks), the second peak comes from less tissue",
+        typical=Typical(0.0, 1.6e-3, "m", "a tomato stem's pith can be hollow in its centre, within the pith "
+                        "(the case's pith radius bounds it)",
+                        below="", above="")),
 )}
 
 # What the case validator checks for [effects.NAME]: {name: {parameter: Num}}.
@@ -113,27 +196,50 @@ def offset_times(time_s, offset_s: float) -> np.ndarray:
     return np.asarray(time_s, float) + offset_s
 
 
+def low_pass(time_s, force_N, time_constant_s: float) -> np.ndarray:
+    """A first-order low-pass (an RC filter of time constant tau) of a force sampled at
+    non-decreasing times, exact for a force held between samples: y_k = y_(k-1) +
+    (1 - exp(-dt / tau)) (x_k - y_(k-1)), starting at rest on the first sample. A standing time
+    (a snap-back, dt = 0) passes the force on unchanged in time: the filter has had no time."""
+    t = np.asarray(time_s, float)
+    x = np.asarray(force_N, float)
+    if time_constant_s <= 0 or x.size == 0:
+        return x.copy()
+    gain = 1.0 - np.exp(-np.diff(t) / time_constant_s)
+    y = np.empty_like(x)
+    y[0] = x[0]
+    for k in range(1, x.size):   # a recursion: each output needs the one before
+        y[k] = y[k - 1] + gain[k - 1] * (x[k] - y[k - 1])
+    return y
+
+
 def measured_curve(time_s, force_N, effects: dict, speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:
     """(time_s, force_N) a recorder would see of a simulated curve, with the measurement effects
-    in ``effects`` ({name: {parameter: value}}) applied: compliance on the blade's travel first,
-    then the trigger offset on the clock."""
+    in ``effects`` ({name: {parameter: value}}) applied in the order of the measuring chain:
+    compliance on the blade's travel (from the true force), the load cell's filter on the force
+    over the recorded time, its zero offset added, then the trigger offset on the clock."""
     t = np.asarray(time_s, float)
     f = np.asarray(force_N, float)
     if "compliance" in effects:
         t = compliance_times(t, f, effects["compliance"]["stiffness_N_m"], speed_m_s)
+    if "load_cell_filter" in effects:
+        f = low_pass(t, f, effects["load_cell_filter"]["time_constant_s"])
+    if "zero_offset" in effects:
+        f = f + effects["zero_offset"]["force_N"]
     if "trigger_offset" in effects:
         t = offset_times(t, effects["trigger_offset"]["offset_s"])
     return t, f
 
 
 def sample(time_s, force_N, at_s) -> np.ndarray:
-    """A recorded curve read at times ``at_s``: zero force before it starts (the blade has not
-    touched: the case's initial gap), its last force after it ends. Where the recorded time stands
-    still (a snap-back), the force after the drop is the one read."""
+    """A recorded curve read at times ``at_s``: before it starts, the force of its first sample
+    (the blade has not touched, the case's initial gap: zero, or a load cell's zero offset), its
+    last force after it ends. Where the recorded time stands still (a snap-back), the force after
+    the drop is the one read."""
     t = np.asarray(time_s, float)
     f = np.asarray(force_N, float)
     keep = np.concatenate([t[1:] > t[:-1], [True]])  # last sample of each standing time
-    return np.interp(np.asarray(at_s, float), t[keep], f[keep], left=0.0, right=f[keep][-1])
+    return np.interp(np.asarray(at_s, float), t[keep], f[keep], left=f[0], right=f[keep][-1])
 
 
 # -- physical effects: case fields and specimen arrays ------------------------------------------
@@ -214,6 +320,6 @@ def physical_only(case):
     return case if kept == effects else case.with_section("effects", kept)
 
 
-__all__ = ["EFFECTS", "EFFECTS_CATALOG", "Effect", "MEASUREMENT", "PHYSICAL", "apply_physical", "axial_factor",
-           "compliance_times", "effect", "hollow", "anisotropic", "measured_curve", "offset_times",
+__all__ = ["EFFECTS", "EFFECTS_CATALOG", "Effect", "Typical", "MEASUREMENT", "PHYSICAL", "apply_physical", "axial_factor",
+           "compliance_times", "effect", "hollow", "anisotropic", "low_pass", "measured_curve", "offset_times",
            "physical_only", "sample", "with_effects"]

@@ -7,7 +7,7 @@ import click
 
 from ..case import load_case
 from ..diagnosis import report
-from ..diagnosis.core import GRID_POINTS, Simulator, diagnose as run_diagnosis
+from ..diagnosis.core import GRID_POINTS, MAX_EFFECTS, PACKINGS, Simulator, diagnose as run_diagnosis
 from ..diagnosis.measured import check_window, load_measured
 from ..diagnosis.recalibrate import RESPONSES
 from ..effects import EFFECTS_CATALOG
@@ -42,6 +42,10 @@ def _positive(field, value):
 @click.option("--recalibrate-on", type=click.Choice(RESPONSES), default=RESPONSES[0], show_default=True,
               help="The response the case was calibrated to; after a physical effect is added, the bond "
                    "stiffnesses are refitted so the model meets its measured value again.")
+@click.option("--packings", "n_packings", type=click.IntRange(1, 64), default=PACKINGS, show_default=True,
+              help="Packings (meta.seed, seed+1, ...) the model is run on: its ensemble.")
+@click.option("--max-effects", type=click.IntRange(1, 5), default=MAX_EFFECTS, show_default=True,
+              help="Effects added one after another at most.")
 @click.option("--jobs", type=click.IntRange(1, 1024), default=None, help="Solver processes at a time (default: cores).")
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run store (default: $TOMATODEM_STORE or ./runs).")
@@ -50,7 +54,7 @@ def _positive(field, value):
               help="Only check the case and the measured file (exit 2 naming what is wrong); run nothing, write nothing.")
 @json_option
 def diagnose(case_name, measured_path, solver, out, candidates, grid_points, force_sd_N, time_sd_s, recalibrate_on,
-             jobs, store, no_progress, check_only, as_json):
+             n_packings, max_effects, jobs, store, no_progress, check_only, as_json):
     """Fit each missing effect to MEASURED, keep the one that beats the noise, report before/after."""
     case = load_case(case_name)
     _positive("peak-force-sd", force_sd_N)
@@ -66,11 +70,12 @@ def diagnose(case_name, measured_path, solver, out, candidates, grid_points, for
     out = out or Path(f"diagnosis-{case.meta.name}")
     sim = Simulator(store or default_store(), solver, jobs=jobs, progress=not no_progress)
     d = run_diagnosis(case, measured, sim, candidates=list(candidates) or None, force_sd_N=force_sd_N,
-                      time_sd_s=time_sd_s, grid_points=grid_points, recalibrate_on=recalibrate_on)
+                      time_sd_s=time_sd_s, grid_points=grid_points, recalibrate_on=recalibrate_on,
+                      n_packings=n_packings, max_effects=max_effects)
     s = report.write(d, out, case.meta.name, measured.source)
     (out / "diagnosis.json").write_text(_json(s))
-    rows = [f"  {r['rank']}. {r['effect']:<15} {r['parameter']} = {r['value']:<11.4g} dBIC {r['delta_bic']:+9.1f}  "
-            f"{'accepted' if r['accepted'] else 'refused'}" for r in s["ranking"]]
+    rows = [f"  step {r['step']} {r['rank']}. {r['effect']:<16} {r['parameter']} = {r['value']:<11.4g} dBIC {r['delta_bic']:+9.1f}  "
+            f"{'accepted' if r['accepted'] else 'refused'}" for step in s["steps"] for r in step]
     r = s["recalibration"]
     recal = [] if r is None else [
         f"recalibration on {r['response']}: stiffness factor {r['stiffness_factor']:.4g}, "

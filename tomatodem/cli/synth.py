@@ -20,15 +20,21 @@ from ._output import emit, json_option
               help="Switch an effect on: NAME=VALUE sets its main parameter, NAME.PARAMETER=VALUE any one. Repeatable.")
 @click.option("--noise", "noise_N", type=float, default=0.0, show_default=True, help="Gaussian noise SD on force_N (N).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Noise seed.")
+@click.option("--packing-seed", type=click.IntRange(0, 2**31 - 1), default=None,
+              help="Make the data from this packing (meta.seed) instead of the case's own: measured data never "
+                   "come from the model's packing.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="CSV to write (time_s, force_N).")
 @click.option("--solver", type=click.Choice(SOLVERS), default="liggghts", show_default=True)
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run store (default: $TOMATODEM_STORE or ./runs).")
 @click.option("--no-progress", is_flag=True)
 @json_option
-def synth(case_name, effect_texts, noise_N, seed, out, solver, store, no_progress, as_json):
+def synth(case_name, effect_texts, noise_N, seed, packing_seed, out, solver, store, no_progress, as_json):
     """Write a measured-like force curve of CASE with effects on (a real solver run)."""
-    case = with_effects(load_case(case_name), effects_table(effect_texts))
+    case = load_case(case_name)
+    if packing_seed is not None:
+        case = case.with_values({"meta.seed": packing_seed})
+    case = with_effects(case, effects_table(effect_texts))
     sim = Simulator(store or default_store(), solver, jobs=1, progress=not no_progress)
     (result,) = sim.curves([case])
     if isinstance(result, str):
@@ -39,7 +45,7 @@ def synth(case_name, effect_texts, noise_N, seed, out, solver, store, no_progres
     out.parent.mkdir(parents=True, exist_ok=True)
     table.to_csv(out, index=False, float_format="%.10g")
     report = {"out": str(out), "case": case.meta.name, "solver": solver, "effects": case.effects.to_dict(),
-              "noise_N": noise_N, "seed": seed, "samples": len(table), "end_time_s": float(table["time_s"].iloc[-1]),
+              "noise_N": noise_N, "seed": seed, "packing_seed": case.meta.seed, "samples": len(table), "end_time_s": float(table["time_s"].iloc[-1]),
               "max_force_N": float(table["force_N"].max()), "fresh_runs": sim.fresh}
     emit(report, as_json, text=f"{out}: {len(table)} samples to {report['end_time_s']:.4g} s, "
                                f"effects {report['effects'] or 'none'}, noise {noise_N:g} N (seed {seed})")

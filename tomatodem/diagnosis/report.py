@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 
 from ..effects import EFFECTS_CATALOG, MEASUREMENT, PHYSICAL, sample  # noqa: E402
 from . import stats  # noqa: E402
-from .targets import COMPARED_FEATURES  # noqa: E402
+from .targets import COMPARED_FEATURES, CONSISTENT_QUANTILE  # noqa: E402
 
 RECALIBRATION = {
     MEASUREMENT: "its parameter refitted on all the data. The calibrated bond parameters stay: a "
@@ -49,36 +49,68 @@ def feature_errors(target, before, after) -> list[dict]:
     return rows
 
 
+def _ranking(candidates) -> list[dict]:
+    out = []
+    for rank, c in enumerate(candidates, 1):
+        e = EFFECTS_CATALOG[c.name]
+        out.append({"rank": rank, "step": c.step, "effect": c.name, "kind": c.kind, "parameter": c.parameter,
+                    "value": c.value, "accepted": c.accepted, "reason": c.reason, **c.judged,
+                    "runs": [{"value": v, "fit_loss": lf, "all_loss": la} for v, lf, la in c.tried],
+                    "signature": e.signature})
+    return out
+
+
+def misfit_text(c: dict, kind: str) -> str:
+    """How large a misfit is, where and what shape (the "unexplained" verdict's words)."""
+    shape = c["shape"]
+    where = (f"worst in t = {c['worst_window_s'][0]:.3g} .. {c['worst_window_s'][1]:.3g} s, largest "
+             f"{c['max_sd']:.3g} sd at t = {c['max_at_s']:.3g} s" if kind == "curve" else
+             f"worst at {c['worst_feature']} ({c['max_sd']:.3g} sd)")
+    share = f", {shape['explained']:.0%} of it" if "explained" in shape else ""
+    return (f"the residual is {c['rms_sd']:.3g} sd RMS of the ensemble spread and noise together; {where}; "
+            f"its shape: a {shape['shape']} of {shape['size']:.3g} {shape['unit']}{share}")
+
+
+def verdict_text(d) -> str:
+    effects = "; ".join(f"{n}: {', '.join(f'{k} = {v:.6g}' for k, v in p.items())}" for n, p in d.added.items())
+    if d.verdict == "no effect needed":
+        return "no effect needed"
+    if d.verdict == "effects":
+        flags = "; ".join(d.plausibility.values())
+        return effects + (f". Implausible as measured: {flags}" if flags else "")
+    partly = f" (partly explained by {effects}, which leaves it)" if d.added else ""
+    return f"unexplained: {misfit_text(d.consistency_after, d.target.kind)}{partly}"
+
+
 def summary(d, case_name: str, measured_source: str) -> dict:
     t = d.target
-    ranking = []
-    for rank, c in enumerate(d.candidates, 1):
-        e = EFFECTS_CATALOG[c.name]
-        ranking.append({"rank": rank, "effect": c.name, "kind": c.kind, "parameter": c.parameter, "value": c.value,
-                        "accepted": c.accepted, "reason": c.reason, **c.judged,
-                        "runs": [{"value": v, "fit_loss": lf, "all_loss": la} for v, lf, la in c.tried],
-                        "signature": e.signature})
     w = d.winner
     return {
         "case": case_name, "measured": measured_source, "measured_kind": t.kind,
         "split": ("fit on the even of 10 interleaved time blocks, judged on the odd ones" if t.kind == "curve"
                   else "fit on the first peak (force, time), judged on the held-out second peak"),
-        "noise_sd_N": t.noise_sd_N,
-        "rule": (f"added only if BIC (n_eff from lag-1 autocorrelation) falls by more than {-stats.DELTA_BIC_STRONG:g} "
-                 f"and the held-out error falls by more than {stats.NOISE_SIGMAS:g} standard deviations of the "
-                 "noise's own scatter of it"),
-        "verdict": (f"{w.name}: {w.parameter} = {d.final_value:.6g}" if w else "no effect needed"),
+        "noise_sd_N": t.noise_sd_N, "packings": d.packings,
+        "rule": (f"the model is an ensemble of {d.packings} packings; the data are compared with its mean through its "
+                 "spread and the noise together (Gaussian deviance). A candidate is added only if BIC (n_eff from "
+                 f"lag-1 autocorrelation) falls by more than {-stats.DELTA_BIC_STRONG:g} and the held-out deviance falls "
+                 f"by more than {stats.NOISE_SIGMAS:g} standard deviations of its chance scatter; then the residual is "
+                 "diagnosed again. The data lie within the model when their chi^2 with n_eff samples is below its "
+                 f"{100 * CONSISTENT_QUANTILE:g}th percentile (Student-t widened for the packings' estimated spread); "
+                 "a misfit left that no candidate removes is reported as unexplained"),
+        "verdict_kind": d.verdict, "verdict": verdict_text(d), "effects": d.added, "plausibility": d.plausibility,
+        "consistency_before": d.consistency_before, "consistency_after": d.consistency_after,
         "winner": None if w is None else {"effect": w.name, "kind": w.kind, "parameter": w.parameter,
-                                          "value_fit_part": w.value, "value_all_data": d.final_value,
-                                          "recalibration": RECALIBRATION[w.kind]},
+                                          "value_fit_part": w.value,
+                                          "value_all_data": d.final_value, "recalibration": RECALIBRATION[w.kind]},
         "error_before": t.rmse(d.baseline), "error_after": t.rmse(d.final_prediction),
         "headline_error_before": t.headline_error(d.baseline), "headline_error_after": t.headline_error(d.final_prediction),
         "headline_unit": t.headline_unit,
         "error_unit": "N (whole-curve RMSE)" if t.kind == "curve" else "sd (RMS of standardised peak residuals)",
         "features": feature_errors(t, d.baseline, d.final_prediction),
         "recalibration": recalibration_summary(d),
-        "ranking": ranking, "skipped": d.skipped, "runs": d.runs, "fresh_runs": d.fresh_runs,
-        "run_loss": ("mean square of the impulse residual (N^2 s^2)" if t.kind == "curve" else "chi^2 of the peaks"),
+        "ranking": _ranking(d.candidates), "steps": [_ranking(step) for step in d.steps],
+        "skipped": d.skipped, "runs": d.runs, "fresh_runs": d.fresh_runs,
+        "run_loss": ("mean square standardised residual" if t.kind == "curve" else "chi^2 of the peaks"),
     }
 
 
@@ -106,9 +138,11 @@ def plot_curves(d, path: Path) -> None:
         ax.plot(t.time_s, t.force_N, color="0.6", lw=0.6, label="measured")
     else:
         ax.plot(*zip(*_measured_peaks(t)), "k*", ms=11, label="measured peaks")
-    ax.plot(*d.baseline_curve, lw=1.0, label="model before")
+    ax.plot(*d.baseline_curve, lw=1.0, label="model before (first packing)")
+    if t.kind == "curve":
+        ax.plot(t.time_s, d.baseline.mean, lw=1.0, ls="--", label=f"model before, mean of {d.packings} packings")
     if d.winner is not None:
-        ax.plot(*d.final_curve, lw=1.0, label=f"model + {d.winner.name}")
+        ax.plot(*d.final_curve, lw=1.0, label=f"model + {', '.join(d.added)}")
     if d.recalibration is not None and d.recalibration.scale != 1.0:
         adopted = "" if d.recalibration.adopted else " (not adopted)"
         ax.plot(*d.recalibration.curve, lw=1.0, label=f"model + {d.winner.name}, recalibrated{adopted}")
@@ -124,13 +158,14 @@ def plot_residual(d, path: Path) -> None:
         ax.plot(t.time_s, t.residual(d.baseline), lw=0.7, label="before (fitting blocks)")
         ax.plot(t.time_s, held, lw=0.7, label="before (held-out blocks)")
         if d.winner is not None:
-            ax.plot(t.time_s, t.residual(d.final_prediction), lw=0.7, label=f"after (+ {d.winner.name})")
-        ax.axhspan(-t.noise_sd_N, t.noise_sd_N, color="0.85", label="+- noise SD")
+            ax.plot(t.time_s, t.residual(d.final_prediction), lw=0.7, label=f"after (+ {', '.join(d.added)})")
+        sd = t.sd(d.baseline)
+        ax.fill_between(t.time_s, -sd, sd, color="0.85", label="+- ensemble and noise SD (before)")
         _finish(fig, ax, path, "measured - model force (N)")
         return
     names = t.parts["all"]
     x = np.arange(len(names))
-    ax.bar(x - 0.2, t.z(d.baseline, "all"), 0.4, label="before")
+    ax.bar(x - 0.2, t.z(d.baseline, "all"), 0.4, label="before")  # in ensemble + measurement sd
     ax.bar(x + 0.2, t.z(d.final_prediction, "all"), 0.4, label="after")
     ax.set_xticks(x, names, fontsize=7)
     _finish(fig, ax, path, "(measured - model) / uncertainty", xlabel=None)
@@ -168,7 +203,12 @@ def _fmt(v) -> str:
 
 def markdown(s: dict) -> str:
     lines = [f"# Diagnosis of {s['case']} against {s['measured']}", "",
-             f"**Verdict: {s['verdict']}.**", "",
+             f"**Verdict: {s['verdict']}.**", ""]
+    lines += [f"- **Plausibility of {name}**: {flag}." for name, flag in s["plausibility"].items()]
+    cb, ca = s["consistency_before"], s["consistency_after"]
+    lines += [f"- the data against the model's ensemble ({s['packings']} packings) and the noise: before "
+              f"{cb['rms_sd']:.3g} sd RMS ({'within' if cb['consistent'] else 'outside'} what they allow), after "
+              f"{ca['rms_sd']:.3g} sd RMS ({'within' if ca['consistent'] else 'outside'})",
              f"- measured data: {s['measured_kind']}; split: {s['split']}",
              f"- noise SD: {s['noise_sd_N']:.4g} N" + (" (stated uncertainty of a peak force)" if s["measured_kind"] == "peaks" else
                                                        " (from the measured curve's second differences)"),
@@ -194,9 +234,10 @@ def markdown(s: dict) -> str:
                      f"{_fmt(r['abs_error_before'])} | {_fmt(r['abs_error_after'])} |")
     if s["winner"]:
         w = s["winner"]
-        lines += ["", "## Added effect and recalibration", "",
-                  f"`[effects.{w['effect']}] {w['parameter']} = {w['value_all_data']:.6g}` "
-                  f"(fitting part alone: {w['value_fit_part']:.6g}); written to `diagnosed-case.toml`.", "",
+        added = ", ".join(f"`[effects.{n}] {k} = {v:.6g}`" for n, p in s["effects"].items() for k, v in p.items())
+        lines += ["", "## Added effects and recalibration", "",
+                  f"{added}, refitted jointly on all the data (the first, {w['effect']}, from the fitting part alone: "
+                  f"{w['value_fit_part']:.6g}); written to `diagnosed-case.toml`.", "",
                   f"Recalibration ({w['kind']} effect): {w['recalibration']}"]
     r = s["recalibration"]
     if r:
@@ -213,13 +254,14 @@ def markdown(s: dict) -> str:
                   "", "| run | stiffness factor | " + r["response"] + " |", "|---|---|---|"]
         lines += [f"| {i} | {run['stiffness_factor']:.4g} | {_fmt(run[r['response']])} |"
                   for i, run in enumerate(r["runs"])]
-    lines += ["", "## Candidates, ranked by BIC", "",
-              "| rank | effect | kind | fitted | held-out error | dBIC | n_eff | verdict |", "|---|---|---|---|---|---|---|---|"]
-    for r in s["ranking"]:
-        lines.append(f"| {r['rank']} | {r['effect']} | {r['kind']} | {r['parameter']} = {r['value']:.4g} | "
+    lines += ["", "## Candidates, ranked by BIC, step by step", "",
+              "| step | rank | effect | kind | fitted | held-out error | dBIC | n_eff | verdict |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for r in [r for step in s["steps"] for r in step]:
+        lines.append(f"| {r['step']} | {r['rank']} | {r['effect']} | {r['kind']} | {r['parameter']} = {r['value']:.4g} | "
                      f"{r['held_out_error']:.4g} {r['error_unit']} | {r['delta_bic']:+.1f} | {r['n_eff']:.0f} | "
                      f"{'**accepted**' if r['accepted'] else 'refused'}: {r['reason']} |")
-    lines += [f"| – | {name} | physical | not tried | – | – | – | the solver cannot run it: {why} |"
+    lines += [f"| – | – | {name} | physical | not tried | – | – | – | the solver cannot run it: {why} |"
               for name, why in s["skipped"].items()]
     lines += ["", "Signatures (what each effect does to a force curve):", ""]
     lines += [f"- **{r['effect']}**: {r['signature']}" for r in s["ranking"]]

@@ -103,3 +103,26 @@ def grid_then_refine(loss, lo: float, hi: float, log: bool, points: int = 161) -
 
 def search_grid(lo: float, hi: float, points: int, log: bool) -> np.ndarray:
     return np.geomspace(lo, hi, points) if log else np.linspace(lo, hi, points)
+
+
+def pooled(values, window: int) -> np.ndarray:
+    """Centred moving average over ``window`` samples (shorter at the ends): a per-sample variance
+    from a few packings has only N - 1 degrees of freedom, so one sample where every packing
+    happens to drop at once reads as no spread at all; pooled over its neighbours it is stable."""
+    v = np.asarray(values, float)
+    if window <= 1 or v.size == 0:
+        return v.copy()
+    c = np.concatenate([[0.0], np.cumsum(v)])
+    half = window // 2
+    lo = np.clip(np.arange(v.size) - half, 0, v.size)
+    hi = np.clip(np.arange(v.size) + half + 1, 0, v.size)
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def t_inflation(n: int) -> float:
+    """E[z^2] of a new draw standardised by an n-member sample's variance: the Student t second
+    moment (n - 1) / (n - 3); 3 for fewer than 4 members (where it is unbounded), 1 for one
+    member (no spread estimated: the noise alone)."""
+    if n <= 1:
+        return 1.0
+    return (n - 1) / (n - 3) if n > 3 else 3.0

@@ -55,8 +55,10 @@ def synth(bench, name, effects, seed):
 
 
 def diagnose(bench, measured, name, candidates=CANDIDATES, case=None, extra=()):
+    # one packing and one effect: the data are the model's own packing here, the single-realisation
+    # regression of the fits (tests/test_diagnosis_ensemble.py is the proof on other packings)
     args = ["diagnose", "--case", case or bench["case"], "--measured", measured, "--out", bench["root"] / f"out-{name}",
-            "--store", bench["store"], "--no-progress", "--json", *extra]
+            "--store", bench["store"], "--no-progress", "--json", "--packings", 1, "--max-effects", 1, *extra]
     for c in candidates:
         args += ["--candidate", c]
     return invoke(*args)

@@ -50,7 +50,7 @@ from .targets import CurveTarget, PeaksTarget, Prediction
 # scatter: 5-point grids missed by up to 30 %, 7-point grids by under 10 % (measured here).
 GRID_POINTS = 7
 # Packings of the ensemble (docs/diagnosis.md, "Choosing N": measured on the small calibrated-regime case).
-PACKINGS = 4
+PACKINGS = 8
 # Effects added one after another at most; beyond, the residual is reported as unexplained.
 MAX_EFFECTS = 3
 # Rounds of the joint refit of the accepted measurement effects (coordinate descent).
@@ -244,7 +244,8 @@ class _Fitter:
         return float(self.target.features(prediction)[self.recalibrate_on])
 
     def loss(self, e, value, part):
-        return self.target.loss(self.points[e.name][value][1], part)
+        """A physical candidate's fitting loss: on the impulse, not pointwise (targets.py)."""
+        return self.target.impulse_loss(self.points[e.name][value][1], part)
 
 
 def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None, force_sd_N: float = 1.0,
@@ -357,10 +358,10 @@ class _State:
         physical = {n: p for n, p in added.items() if EFFECTS_CATALOG[n].kind != MEASUREMENT}
         measurement = {n: p for n, p in added.items() if EFFECTS_CATALOG[n].kind == MEASUREMENT}
         case = with_effects(self.case0, physical) if physical else self.case0
-        fitter = _Fitter(self.sim, case, self.case0.effects.to_dict(), self.target,
-                         self.sim.curves(packings(physical_only(case), self.n)), self.recalibrate_on, self.n)
-        self.fitter = fitter
-        return fitter.measurement(measurement)
+        # the recorder of this model, for any later run of it (the recalibration's)
+        self.fitter = _Fitter(self.sim, case, {**self.case0.effects.to_dict(), **measurement}, self.target,
+                              self.sim.curves(packings(physical_only(case), self.n)), self.recalibrate_on, self.n)
+        return self.fitter.measurement({})
 
     def refit_jointly(self, added: dict) -> dict:
         """The accepted effects refitted on all the data together: the measurement effects by
@@ -369,7 +370,7 @@ class _State:
         physical = {n: p for n, p in added.items() if EFFECTS_CATALOG[n].kind != MEASUREMENT}
         measurement = {n: dict(p) for n, p in added.items() if EFFECTS_CATALOG[n].kind == MEASUREMENT}
         if measurement:
-            self.model_of(physical)
+            self.model_of(physical)   # the recorder without the measurement effects, which are refitted
             for _ in range(JOINT_ROUNDS):
                 for name in measurement:
                     e = EFFECTS_CATALOG[name]

@@ -137,6 +137,14 @@ class CurveTarget:
         sd = self.sd(p)[self.parts[part]]
         return float(np.mean((self.residual(p)[self.parts[part]] / sd) ** 2 + 2.0 * np.log(sd)))
 
+    def impulse_loss(self, p: Prediction, part: str = "fit") -> float:
+        """Mean square of the running integral of the ensemble mean's residual over ``part`` (N s):
+        what a physical candidate's grid is fitted on. It is the curve's low-frequency content a
+        changed physical parameter moves; pointwise, two DEM runs a small parameter step apart
+        differ by their chaotic bond-by-bond scatter, which hides the trend (measured here)."""
+        dt = np.gradient(self.time_s)
+        return float(np.mean(np.cumsum(np.where(self.parts[part], self.residual(p) * dt, 0.0)) ** 2))
+
     def rmse(self, p: Prediction) -> float:
         """Pointwise RMSE (N) of the ensemble mean."""
         return math.sqrt(float(np.mean(self.residual(p) ** 2)))
@@ -146,8 +154,7 @@ class CurveTarget:
         W(x) = int_0^x F dx' over the crosshead travel x = v t of the whole compared window: the
         low-frequency content a physical parameter moves (docs/diagnosis.md); its noise floor is
         the white noise's random walk, sigma v dt sqrt(n / 2)."""
-        dt = np.gradient(self.time_s)
-        return self.speed * math.sqrt(float(np.mean(np.cumsum(self.residual(p) * dt) ** 2)))
+        return self.speed * math.sqrt(self.impulse_loss(p, "all"))
 
     headline_error = work_rmse
     headline_unit = "J (RMSE of the cumulative work)"
@@ -239,6 +246,10 @@ class PeaksTarget:
         """The Gaussian deviance of the peaks of ``part``: chi^2 + sum ln(variance), the variance
         the measurement's and the candidate's own ensemble spread (see CurveTarget.loss)."""
         return float(np.sum(self.z(p, part) ** 2 + np.log(self.variance(p, part))))
+
+    def impulse_loss(self, p: Prediction, part: str = "fit") -> float:
+        """Peaks have no curve to integrate: a physical candidate is fitted on their deviance."""
+        return self.loss(p, part)
 
     def rmse(self, p: Prediction) -> float:
         """RMS of the standardised peak residuals (no curve to take an RMSE of)."""

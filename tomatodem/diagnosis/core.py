@@ -38,7 +38,7 @@ import numpy as np
 from ..effects import EFFECTS_CATALOG, MEASUREMENT, measured_curve, physical_only, with_effects
 from ..errors import CaseError
 from ..features import smoothing_window
-from ..simulate import PackingCache, deck_request, simulate
+from ..simulate import PackingCache, deck_request, ensemble, simulate
 from . import stats
 from .measured import check_window
 from .recalibrate import RESPONSES, Recalibration, recalibrate
@@ -59,7 +59,7 @@ JOINT_ROUNDS = 3
 
 def packings(case, n: int) -> list:
     """``n`` cases differing only in the packing seed: the case's own seed and the next n - 1."""
-    return [case if k == 0 else case.with_values({"meta.seed": case.meta.seed + k}) for k in range(n)]
+    return ensemble(case, range(case.meta.seed, case.meta.seed + n))
 
 
 class Simulator:

@@ -171,7 +171,9 @@ def test_a_candidate_whose_grid_cannot_all_run_is_left_out_with_the_reason(bench
     # refuse that grid point and blade_edge's grid of 3 loses its first run.
     blunt = tmp_path / "blunt.toml"
     blunt.write_text(load_case(TINY_CASE).with_values({"blade.edge_angle_deg": 175.0}).to_toml())
-    peaks = Path(__file__).resolve().parent.parent / "reference" / "measured" / "fig9_physical_peaks.csv"
+    # peaks inside the tiny case's 3 s stroke (the paper's second peak, 3.93 s, lies beyond it)
+    peaks = tmp_path / "peaks.csv"
+    peaks.write_text("peak,force_N,time_s\nfirst,1.0,1.0\nsecond,2.0,2.0\n")
     s = diagnose(bench, peaks, "failing", candidates=("blade_edge",), case=blunt, extra=("--grid-points", 3))
     assert "blade_edge" in s["skipped"]
     why = s["skipped"]["blade_edge"]

@@ -194,7 +194,7 @@ class CurveTarget:
         ms_b_held, ms_c_held = self.loss(baseline, "held_out"), self.loss(candidate, "held_out")
         return {"n_eff": n_eff,
                 "delta_bic": n_eff * (self.loss(candidate, "all") - self.loss(baseline, "all")) + k * math.log(n_eff),
-                "held_out_error": math.sqrt(ms_c_held), "held_out_gain": ms_b_held - ms_c_held,
+                "held_out_error": math.sqrt(float(np.mean(z[held] ** 2))), "held_out_gain": ms_b_held - ms_c_held,
                 "noise_threshold": stats.NOISE_SIGMAS * math.sqrt(2.0 / n_eff_held), "error_unit": "sd",
                 "gain_unit": "of held-out mean deviance"}
 

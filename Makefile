@@ -10,6 +10,12 @@ STAMP := $(VENV)/.installed
 APT_PACKAGES := liggghts libliggghts-dev libopenmpi-dev openmpi-bin yade python3.11 python3-vtk9 g++ make valgrind
 LAUNCHER := build/liggghts-tomatodem
 JOBS ?= $(shell nproc)
+# The whole measured test (Fig. 9's two peaks) on ensembles of 3 packings, starting from the
+# single-number calibration's optimum (already re-centred, so no step 0), screening the paper's
+# three significant factors, x13 and the three that set the travel to failure (x22-x24) in 8
+# points; validated on 5 held-out packings of a 25 mm segment (docs/campaign.md).
+CALIBRATE_ARGS := --case paper-enhanced-calibrated --no-recentre --targets fig9 --solver liggghts --fidelity quick \
+	--factors x3,x8,x13,x21,x22,x23,x24 --screen-runs 8 --packings 3 --validation-packings 5 --validation-length 0.025
 
 .PHONY: setup apt venv launcher test calibrate bench decks clean
 
@@ -38,7 +44,7 @@ test: setup
 	$(PY) -m pytest -q -n 2 --dist loadfile tests
 
 calibrate: setup
-	$(VENV)/bin/tomatodem calibrate --case paper-enhanced --solver liggghts --fidelity quick --jobs $(JOBS) --targets fig9
+	$(VENV)/bin/tomatodem calibrate $(CALIBRATE_ARGS) --jobs $(JOBS)
 
 bench: setup
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done

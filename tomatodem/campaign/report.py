@@ -232,6 +232,7 @@ def write_report(folder: Path, summary: dict) -> Path:
         "",
         *[f"Point {h['run']}: {h['factor']} held at {h['held_at']:.4g}, the bound of its valid range (the step "
           f"went to {h['wanted']:.4g}).\n" for h in confirmation.get("held_at_bound", [])],
+        *_fallback_lines(confirmation.get("fallback")),
         *_validation_section(folder, val),
     ]
     path = folder / "report.md"
@@ -247,4 +248,13 @@ def _cut_lines(cut: dict | None) -> list[str]:
     return [f"The optimum's section under the blade at its first and largest peak (held-out seed {cut['seed']}, "
             f"{cut['frames']} frames; layers by colour, broken bonds as red crosses): {counts}.", "",
             f"![the cut]({cut['path']})", ""]
+
+
+def _fallback_lines(fallback: dict | None) -> list[str]:
+    if not fallback:
+        return []
+    return [f"**The surface's optimum failed its confirmation**: on the same packings it is worse than "
+            f"{fallback['step']} point {fallback['index']} (objective {fallback['objective']:.4g}), which is "
+            "therefore the optimum validated below. The quadratic surfaces do not describe the region well "
+            "enough to be trusted between the points run (see their lack of fit).", ""]
 

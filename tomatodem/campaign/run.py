@@ -624,10 +624,38 @@ class Campaign:
         self.write_csv(df, "confirmation.csv")
         self.write_csv(pd.concat(packings, ignore_index=True), "confirmation_packings.csv")
         best = int(np.nanargmin(df["objective"].to_numpy(float)))
-        chosen = df.iloc[best]
+        chosen, fallback = df.iloc[best], None
+        if not single:
+            fallback = self._best_measured_point(factors, float(chosen["objective"]))
+            if fallback is not None:
+                chosen = fallback["row"]
+                self.say(f"  the surface's optimum failed its confirmation (objective {df['objective'].iloc[best]:.3g}); "
+                         f"the best point run, {fallback['step']} point {fallback['index']} (objective "
+                         f"{fallback['objective']:.3g}), is the optimum")
         return {"runs": df.to_dict(orient="records"), "chosen": best, "held_at_bound": held,
                 "optimum": {n: float(chosen[natural_column_name(n)]) for n in factors},
-                "optimum_coded": [float(chosen[n]) for n in factors]}
+                "optimum_coded": [float(chosen[n]) for n in factors],
+                "fallback": None if fallback is None else {k: v for k, v in fallback.items() if k != "row"}}
+
+    def _best_measured_point(self, factors, confirmed: float) -> dict | None:
+        """The ascent or surface point with the lowest measured objective, if it beats the
+        confirmed one. Every point ran on the same packings, so their ensemble means compare
+        directly; a quadratic surface over a region where the stem changes regime (a contact
+        radius factor near 1 drops the force tenfold) can put its optimum where the model is
+        far worse than at points already run, and the measured point is then the honest answer."""
+        best = None
+        for step in ("ascent", "surface"):
+            path = self.folder / f"{step}.csv"
+            if not path.exists():
+                continue
+            table = pd.read_csv(path)
+            if not all(n in table and natural_column_name(n) in table for n in factors):
+                continue
+            k = int(np.nanargmin(table["objective"].to_numpy(float)))
+            value = float(table["objective"].iloc[k])
+            if value < confirmed and (best is None or value < best["objective"]):
+                best = {"step": step, "index": k + 1, "objective": value, "row": table.iloc[k]}
+        return best
 
     def _validation_length(self, case):
         length = self.config.validation_segment_length_m

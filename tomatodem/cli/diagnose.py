@@ -7,6 +7,7 @@ import click
 
 from ..case import load_case
 from ..diagnosis import report
+from ..diagnosis.pictures import before_after
 from ..diagnosis.core import GRID_POINTS, MAX_EFFECTS, PACKINGS, Simulator, diagnose as run_diagnosis
 from ..diagnosis.measured import check_window, load_measured
 from ..diagnosis.recalibrate import RESPONSES
@@ -72,7 +73,8 @@ def diagnose(case_name, measured_path, solver, out, candidates, grid_points, for
     d = run_diagnosis(case, measured, sim, candidates=list(candidates) or None, force_sd_N=force_sd_N,
                       time_sd_s=time_sd_s, grid_points=grid_points, recalibrate_on=recalibrate_on,
                       n_packings=n_packings, max_effects=max_effects)
-    s = report.write(d, out, case.meta.name, measured.source)
+    pictures = before_after(case, d.diagnosed_case, sim.store, solver, out, jobs=jobs, progress=not no_progress)
+    s = report.write(d, out, case.meta.name, measured.source, pictures)
     (out / "diagnosis.json").write_text(_json(s))
     rows = [f"  step {r['step']} {r['rank']}. {r['effect']:<16} {r['parameter']} = {r['value']:<11.4g} dBIC {r['delta_bic']:+9.1f}  "
             f"{'accepted' if r['accepted'] else 'refused'}" for step in s["steps"] for r in step]

@@ -266,13 +266,35 @@ def markdown(s: dict) -> str:
     lines += ["", "Signatures (what each effect does to a force curve):", ""]
     lines += [f"- **{r['effect']}**: {r['signature']}" for r in s["ranking"]]
     lines += ["", "![curves](curves.png)", "", "![residual](residual.png)", "", "![signatures](signatures.png)", ""]
+    lines += _cut_lines(s.get("cut_pictures"))
     return "\n".join(lines)
 
 
-def write(d, out: Path, case_name: str, measured_source: str) -> dict:
+def _cut_lines(cut: dict | None) -> list[str]:
+    if not cut:
+        return []
+    lines = ["## The cut, before and after", "",
+             f"The model's section under the blade at its own first and largest peak (packing seed {cut['seed']}, "
+             f"{cut['frames']} frames; layers by colour, broken bonds as red crosses).", ""]
+    for name in ("before", "after"):
+        p = cut.get(name)
+        if p is None:
+            continue
+        if "failed" in p:
+            lines += [f"- {name}: the framed run failed ({p['failed']}).", ""]
+            continue
+        if p.get("same_stem"):
+            lines += ["- after: the effects added are measurement effects, which never reach the solver: the stem "
+                      "is the same as before, only the recorded curve changes.", ""]
+        lines += [f"![cut {name}]({p['path']})", ""]
+    return lines
+
+
+def write(d, out: Path, case_name: str, measured_source: str, pictures: dict | None = None) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     s = summary(d, case_name, measured_source)
+    s["cut_pictures"] = pictures
     plot_curves(d, out / "curves.png")
     plot_residual(d, out / "residual.png")
     plot_signatures(d, out / "signatures.png")

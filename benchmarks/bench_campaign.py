@@ -89,7 +89,8 @@ def main() -> None:
               f"{r['startup_s']:.1f} s start-up = {r['run_s'] / 60:.1f} min per run")
         verdict = ("within target" if r["needed_factor"] <= 1 else
                    f"runs must get {r['needed_factor']:.2f}x cheaper to meet it")
-        print(f"       {r['runs']:.0f} runs (validation runs counted by their length) / {args.slots} slots = {r['campaign_s'] / 3600:.2f} h "
+        # validation runs count by their length: a 25 mm run is about two 12 mm ones
+        print(f"       {r['runs']:.0f} runs / {args.slots} slots = {r['campaign_s'] / 3600:.2f} h "
               f"(target {r['target_s'] / 3600:g} h): {verdict}")
 
 

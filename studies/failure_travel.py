@@ -27,7 +27,6 @@ setting: mean, sd over the packings, and the change from the optimum), and print
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 from pathlib import Path
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import sys
 
 
@@ -25,3 +26,11 @@ def tomatodem(*args: str) -> tuple[int, str, str]:
     finally:
         sys.argv = argv
     return code, out.getvalue(), err.getvalue()
+
+
+def tomatodem_json(*args) -> dict:
+    """The JSON document of a ``tomatodem ... --json`` that must succeed."""
+    code, out, err = tomatodem(*args)
+    assert code == 0, err or out
+    return json.loads(out)
+

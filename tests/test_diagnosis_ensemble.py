@@ -8,17 +8,15 @@ another packing (seed 101 and up) with measurement noise. The ensemble's runs ar
 whole session through one run store, so each test adds one data run and the fits.
 """
 
-import json
 from pathlib import Path
 
 import pandas as pd
 import pytest
-from click.testing import CliRunner
 
 from tomatodem.case import load_case
-from tomatodem.cli import cli
 from tomatodem.diagnosis.core import PACKINGS, Simulator, packings
 
+from cli_inprocess import tomatodem_json
 from test_runner_deck import needs_liggghts
 
 pytestmark = [pytest.mark.solver, needs_liggghts]
@@ -28,12 +26,6 @@ CASE = ROOT / "tiny-calibrated-case.toml"
 TABLE1 = ROOT / "tiny-case.toml"
 CANDIDATES = ("compliance", "trigger_offset", "zero_offset", "load_cell_filter")
 NOISE_N = 0.05
-
-
-def invoke(*args):
-    res = CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
-    assert res.exit_code == 0, res.output
-    return json.loads(res.output)
 
 
 @pytest.fixture(scope="session")
@@ -48,7 +40,7 @@ def synth(bench, name, effects, packing_seed):
             "--out", out, "--store", bench["store"], "--no-progress", "--json"]
     for e in effects:
         args += ["--effect", e]
-    invoke(*args)
+    tomatodem_json(*args)
     return out
 
 
@@ -57,7 +49,7 @@ def diagnose(bench, measured, name):
             "--store", bench["store"], "--packings", PACKINGS, "--jobs", 1, "--no-progress", "--json"]
     for c in CANDIDATES:
         args += ["--candidate", c]
-    return invoke(*args)
+    return tomatodem_json(*args)
 
 
 def test_the_small_calibrated_case_is_bond_dominated(bench):

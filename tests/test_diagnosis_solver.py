@@ -10,7 +10,6 @@ case for the recalibration, keep the session near two minutes on two cores; the 
 tries all seven.
 """
 
-import json
 from pathlib import Path
 
 import pandas as pd
@@ -23,6 +22,7 @@ from tomatodem.stiffness import scaled as stiffness_scaled
 from tomatodem.diagnosis.targets import curve_features
 from tomatodem.errors import CaseError
 
+from cli_inprocess import tomatodem_json
 from test_runner_deck import needs_liggghts
 
 pytestmark = [pytest.mark.solver, needs_liggghts]
@@ -30,12 +30,6 @@ pytestmark = [pytest.mark.solver, needs_liggghts]
 CANDIDATES = ("compliance", "trigger_offset", "bond_damping", "anisotropy")
 NOISE_N = 0.02
 TINY_CASE = Path(__file__).resolve().parent.parent / "reference" / "measured" / "tiny-case.toml"
-
-
-def invoke(*args):
-    res = CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
-    assert res.exit_code == 0, res.output
-    return json.loads(res.output)
 
 
 @pytest.fixture(scope="session")
@@ -50,7 +44,7 @@ def synth(bench, name, effects, seed):
             "--store", bench["store"], "--no-progress", "--json"]
     for e in effects:
         args += ["--effect", e]
-    invoke(*args)
+    tomatodem_json(*args)
     return out
 
 
@@ -61,7 +55,7 @@ def diagnose(bench, measured, name, candidates=CANDIDATES, case=None, extra=()):
             "--store", bench["store"], "--no-progress", "--json", "--packings", 1, "--max-effects", 1, *extra]
     for c in candidates:
         args += ["--candidate", c]
-    return invoke(*args)
+    return tomatodem_json(*args)
 
 
 @pytest.mark.parametrize("effect,value", [("compliance", 8000.0), ("trigger_offset", 0.25), ("bond_damping", 0.75)])

@@ -6,9 +6,7 @@ at the step the solver logged their break."""
 from __future__ import annotations
 
 import json
-import os
 import subprocess
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np

@@ -10,7 +10,6 @@ import sqlite3
 import threading
 from pathlib import Path
 
-import pytest
 from click.testing import CliRunner
 
 from tomatodem.case import load_case

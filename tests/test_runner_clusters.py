@@ -5,7 +5,6 @@ the store, and what the runner's Dask side listens on."""
 from __future__ import annotations
 
 import os
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -14,7 +13,7 @@ import pytest
 
 from tomatodem.errors import CaseError
 from tomatodem.runner import RunStore, run_all
-from tomatodem.runner.clusters import ClusterOptions, batch_cluster, job_script, load_options
+from tomatodem.runner.clusters import batch_cluster, job_script, load_options
 
 from test_runner_deck import needs_liggghts, settle_features, settle_request
 

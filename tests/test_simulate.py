@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -42,7 +43,7 @@ def test_deck_writes_the_bytes_that_shear_runs_with_physical_effects(physical, t
     run_folder = json.loads(shear.output)["run_folder"]
     assert written
     for name in written:
-        assert (tmp_path / "deck" / name).read_bytes() == (tmp_path.joinpath(run_folder) / name).read_bytes(), name
+        assert (tmp_path / "deck" / name).read_bytes() == (Path(run_folder) / name).read_bytes(), name
     # The effects did reach the deck: fewer particles than the specimen without the void.
     meta = json.loads((tmp_path / "deck" / "run.json").read_text())
     assert meta["particles"] < json.loads(shear.output)["particles"]

@@ -182,3 +182,18 @@ def test_a_worker_file_name_outside_the_run_folder_fails_the_run_and_writes_noth
     assert marker["ended"] == "worker" and "bad file name" in marker["error"] and repr(name) in marker["error"]
     assert list(workdir.iterdir()) == [] and not (tmp_path / "store" / "escaped.txt").exists()
     assert not (tmp_path / "absolute.txt").exists()
+
+
+def test_the_campaign_estimate_divides_by_the_clusters_workers_not_this_machines_cores(tmp_path):
+    from tomatodem.campaign.run import Campaign, CampaignConfig
+    from tomatodem.runner.dask_backend import local_cluster
+
+    def slots(**config):
+        return Campaign(CampaignConfig(**config), store=tmp_path / "store", folder=tmp_path / "c",
+                        progress=False).parallel_slots()
+
+    cores = os.cpu_count() or 1
+    assert slots(jobs=64) == cores          # this machine's pool: more jobs than cores run no faster
+    assert slots(jobs=1, slots=24) == 24    # batch jobs x cores per job, counted before they start
+    with local_cluster(3) as cluster:       # a scheduler elsewhere: its workers now
+        assert slots(jobs=1, backend="dask", scheduler=cluster.scheduler_address) == 3

@@ -95,6 +95,7 @@ class CampaignConfig:
     jobs: int | None = None
     backend: str = "local"
     scheduler: str | None = None
+    slots: int | None = None      # runs at a time on a batch cluster (its workers, maybe still queued); None: counted
     allow_failed: bool = False
 
 
@@ -264,12 +265,23 @@ class Campaign:
         # + 1: the optimum once more with frames, for the cut pictures
         return self.config.validation_packings + (3 if self.config.recentre else 2) + 1
 
+    def parallel_slots(self) -> int:
+        """Runs at a time: a batch cluster's planned workers, a scheduler's workers now, or this
+        machine's cores (more local jobs than cores run no faster)."""
+        import os
+
+        if self.config.slots:
+            return self.config.slots
+        if self.config.scheduler:
+            from ..runner.dask_backend import worker_threads
+
+            return max(1, worker_threads(self.config.scheduler))
+        return min(self.config.jobs or os.cpu_count() or 1, os.cpu_count() or 1)
+
     def estimate_seconds(self) -> dict:
         """Wall time of the whole campaign from a probe: the centre case over 1/PROBE_FRACTION
         of the stroke (solver cost is linear in steps), times the runs (design points x packings,
         then the validation runs at their length), over the parallel slots."""
-        import os
-
         from ..runner.store import RunStore
 
         probe = self.centre.with_values({"test.stroke_m": self.centre.test.stroke_m / PROBE_FRACTION})
@@ -278,7 +290,7 @@ class Campaign:
         with RunStore(self.store) as store:
             row = store.get(outcome.run_id)
         per_run = float(row["wall_s"]) * PROBE_FRACTION
-        slots = min(self.config.jobs or os.cpu_count() or 1, os.cpu_count() or 1)
+        slots = self.parallel_slots()
         runs = self.planned_points() * self.config.packings
         validation = self.planned_validation_runs()
         ratio = self.validation_length_ratio()

@@ -87,6 +87,7 @@ def calibrate(case_name, traditional_case, solver, fidelity, jobs, targets, targ
         scheduler = runner["scheduler"] or address
         config = CampaignConfig(case=case_name, traditional_case=traditional_case, solver=solver, fidelity=fidelity,
                                 jobs=jobs, backend="dask" if scheduler else "local", scheduler=scheduler,
+                                slots=options.jobs * options.cores if options else None,
                                 allow_failed=allow_failed, recentre=not no_recentre, targets=targets, packings=packings,
                                 validation_packings=validation_packings,
                                 validation_segment_length_m=validation_length_m, screen_runs=screen_runs,

@@ -74,6 +74,14 @@ def local_cluster(jobs: int, dashboard: str | None = None):
                         dashboard_address=dashboard)
 
 
+def worker_threads(scheduler: str, timeout_s: float = 10.0) -> int:
+    """Worker threads the scheduler at ``scheduler`` has now (one run each)."""
+    from distributed import Client
+
+    with Client(scheduler, timeout=timeout_s) as client:
+        return sum(client.nthreads().values())
+
+
 def _failed(error: str) -> dict:
     now = time.time()
     return {"ended": "worker", "exit_code": None, "attempts": 0, "started_at": now,

@@ -169,7 +169,7 @@ def _bad_answer(name):
 
 @pytest.mark.parametrize("name", ["../escaped.txt", "ABSOLUTE", "sub/../../escaped.txt", "tomatodem-run.json"])
 def test_a_worker_file_name_outside_the_run_folder_fails_the_run_and_writes_nothing(tmp_path, name):
-    from tomatodem.runner.dask_backend import DaskExecutor, local_cluster
+    from tomatodem.runner.dask_backend import DaskExecutor, _Handle, local_cluster
 
     workdir = tmp_path / "store" / "work"
     workdir.mkdir(parents=True)
@@ -178,7 +178,7 @@ def test_a_worker_file_name_outside_the_run_folder_fails_the_run_and_writes_noth
     with local_cluster(1) as cluster, distributed.Client(cluster) as client:
         future = client.submit(_bad_answer, name, pure=False)
         distributed.wait(future)
-        marker = DaskExecutor.collect(future, workdir)
+        marker = DaskExecutor.collect(_Handle(future, None), workdir)
     assert marker["ended"] == "worker" and "bad file name" in marker["error"] and repr(name) in marker["error"]
     assert list(workdir.iterdir()) == [] and not (tmp_path / "store" / "escaped.txt").exists()
     assert not (tmp_path / "absolute.txt").exists()
@@ -197,3 +197,25 @@ def test_the_campaign_estimate_divides_by_the_clusters_workers_not_this_machines
     assert slots(jobs=1, slots=24) == 24    # batch jobs x cores per job, counted before they start
     with local_cluster(3) as cluster:       # a scheduler elsewhere: its workers now
         assert slots(jobs=1, backend="dask", scheduler=cluster.scheduler_address) == 3
+
+
+def test_a_cluster_whose_workers_all_die_fails_its_runs_instead_of_waiting_for_ever(tmp_path, monkeypatch):
+    from dask_jobqueue.local import LocalJob
+
+    from tomatodem.runner import dask_backend
+
+    # No PYTHONPATH to this folder: the job's worker cannot unpickle the test deck's profile and
+    # dies on its first task, as a cluster node without tomatodem installed would.
+    monkeypatch.delenv("PYTHONPATH", raising=False)
+    monkeypatch.setattr(dask_backend, "WORKERLESS_LIMIT_S", 5.0)
+    store = RunStore(tmp_path / "store")
+    request = settle_request(steps=1500, label={"i": 0})
+    options = load_options(kind="slurm", cores=1, memory="1GB", jobs=1)
+    with batch_cluster(options, job_cls=LocalJob) as cluster:
+        cluster.scale(jobs=options.jobs)
+        with distributed.Client(cluster.scheduler_address) as client:
+            client.wait_for_workers(1, timeout=300)
+        [result] = run_all(store, [request], backend="dask", scheduler=cluster.scheduler_address,
+                           features=settle_features, progress=False, allow_failed=True)
+    assert result.status == "failed" and "no Dask worker left" in result.reason
+    assert store.get(request.run_id)["status"] == "failed"

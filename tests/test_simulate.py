@@ -13,7 +13,7 @@ from tomatodem.cli import cli
 from tomatodem.effects import with_effects
 from tomatodem.experiments import experiment
 from tomatodem.runner import RunStore
-from tomatodem.simulate import ensemble, full_length, simulate
+from tomatodem.simulate import PackingCache, ensemble, full_length, simulate
 
 # 2 mm of stem and a 0.4 mm stroke: seconds of solver time.
 TINY = {"fidelity.segment_length_m": 2e-3, "test.stroke_m": 0.4e-3, "fidelity.speedup": 1000.0}
@@ -44,9 +44,11 @@ def test_deck_writes_the_bytes_that_shear_runs_with_physical_effects(physical, t
     assert written
     for name in written:
         assert (tmp_path / "deck" / name).read_bytes() == (Path(run_folder) / name).read_bytes(), name
-    # The effects did reach the deck: fewer particles than the specimen without the void.
+    # The effects did reach the deck: fewer particles than the packing without the void, and
+    # `shear` reports the particles it ran.
     meta = json.loads((tmp_path / "deck" / "run.json").read_text())
-    assert meta["particles"] < json.loads(shear.output)["particles"]
+    assert meta["particles"] < len(PackingCache(store).specimen(load_case(path)).radii)
+    assert json.loads(shear.output)["particles"] == meta["particles"]
 
 
 def test_simulate_answers_each_case_and_reads_history_and_breaks(tmp_path):

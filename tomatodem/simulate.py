@@ -72,6 +72,12 @@ def ensemble(case, seeds: Iterable[int]) -> list:
 def deck_request(case, solver: str, specimen: Specimen, *, test: str = "blade_shear", label: dict | None = None,
                  bonded: bool = True, timeout_s: float = DEFAULT_TIMEOUT_S) -> RunRequest:
     """The run of ``test`` on ``specimen`` with ``solver``: its deck files as bytes."""
+    return _request(case, solver, specimen, test=test, label=label, bonded=bonded, timeout_s=timeout_s)[0]
+
+
+def _request(case, solver: str, specimen: Specimen, *, test: str, label: dict | None, bonded: bool,
+             timeout_s: float) -> tuple[RunRequest, Specimen]:
+    """The run's request and the specimen its deck holds."""
     kind = experiment(test)
     # Physical effects ([effects.*]) change the case and specimen here, before either solver's
     # deck is written, so both solvers get them; measurement effects never reach a deck.
@@ -80,7 +86,7 @@ def deck_request(case, solver: str, specimen: Specimen, *, test: str = "blade_sh
     with tempfile.TemporaryDirectory(prefix="tomatodem-deck-") as tmp:
         names = template.write(case, specimen, Path(tmp), bonded=bonded, test=test)
         return RunRequest.from_directory(Path(tmp), names, template, profile, label=dict(label or {}),
-                                         timeout_s=timeout_s, limits=kind.blowup_limits(case))
+                                         timeout_s=timeout_s, limits=kind.blowup_limits(case)), specimen
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,7 +97,7 @@ class Outcome:
 
     case: Any
     solver: str
-    specimen: Specimen | None   # None when the case rules refused the case before it was packed
+    specimen: Specimen | None   # the deck's (after physical effects), the packing's if they were refused; None: unpacked
     run: RunResult | None
     refusal: str | None = None
 
@@ -155,8 +161,9 @@ def simulate(cases: Sequence, solver: str | Sequence[str], *, store: Path | str 
         specimen = None
         try:
             specimen = cache.specimen(case)
-            requests.append(deck_request(case, name, specimen, test=test, bonded=bonded,
-                                         label={"case": case.meta.name, **label}))
+            request, specimen = _request(case, name, specimen, test=test, bonded=bonded,
+                                         label={"case": case.meta.name, **label}, timeout_s=DEFAULT_TIMEOUT_S)
+            requests.append(request)
         except CaseError as exc:
             if not allow_failed:
                 raise

@@ -24,6 +24,11 @@ from .request import MARKER_NAME, _check_name
 
 _SLOTS_REFRESH_S = 5.0
 _CANCEL_POLL_S = 1.0
+# A cluster that had workers and has none for this long will not finish the runs it holds: its
+# workers died (one that cannot import tomatodem or a run's profile dies on its first task) or
+# their batch jobs ended. Before any worker is seen, batch jobs may sit in a queue for hours, and
+# waiting is right.
+WORKERLESS_LIMIT_S = 300.0
 
 
 class _RemoteCancel:
@@ -88,6 +93,22 @@ def _failed(error: str) -> dict:
             "finished_at": now, "wall_s": 0.0, "log_tail": "", "error": error}
 
 
+class _Handle:
+    """A run's future, done also when the cluster has lost every worker (the future never will be)."""
+
+    def __init__(self, future, executor: "DaskExecutor | None"):
+        self.future, self._executor = future, executor
+
+    def lost(self) -> str | None:
+        return self._executor.workers_lost() if self._executor is not None else None
+
+    def done(self) -> bool:
+        return self.future.done() or self.lost() is not None
+
+    def add_done_callback(self, callback) -> None:
+        self.future.add_done_callback(callback)
+
+
 class DaskExecutor:
     def __init__(self, scheduler, jobs: int):
         from distributed import Client
@@ -104,29 +125,51 @@ class DaskExecutor:
             self._owned.insert(0, self._client)
         self._cancel_name = f"tomatodem-cancel-{uuid.uuid4().hex}"
         self._futures = []
-        self._slots, self._slots_at = 1, -_SLOTS_REFRESH_S
+        self._threads, self._threads_at = 0, -_SLOTS_REFRESH_S
+        self._seen_workers, self._workerless_since = False, None
+
+    def _worker_threads(self) -> int:
+        now = time.monotonic()
+        if now - self._threads_at > _SLOTS_REFRESH_S:
+            self._threads = sum(self._client.nthreads().values())
+            self._threads_at = now
+            if self._threads:
+                self._seen_workers, self._workerless_since = True, None
+            elif self._seen_workers and self._workerless_since is None:
+                self._workerless_since = now
+        return self._threads
 
     @property
     def slots(self) -> int:
         """Worker threads in the cluster now (it may grow or shrink): one run per thread."""
-        now = time.monotonic()
-        if now - self._slots_at > _SLOTS_REFRESH_S:
-            self._slots = max(1, sum(self._client.nthreads().values()))
-            self._slots_at = now
-        return self._slots
+        return max(1, self._worker_threads())
+
+    def workers_lost(self) -> str | None:
+        """Why the cluster will not finish its runs, or None while it may."""
+        self._worker_threads()
+        if self._workerless_since is None or time.monotonic() - self._workerless_since < WORKERLESS_LIMIT_S:
+            return None
+        return (f"no Dask worker left for {WORKERLESS_LIMIT_S:g} s after the cluster had some: the workers died "
+                "(one that cannot import tomatodem or the run's profile dies on its first task; see the workers' "
+                "logs) or their batch jobs ended; `tomatodem runs rerun-failed` runs it again")
 
     def submit(self, request, workdir: Path):
         fut = self._client.submit(_execute_remote, request.files, request.profile, request.timeout_s,
                                   request.threads, self._cancel_name, pure=False,
                                   key=f"tomatodem-run-{request.run_id[:16]}-{uuid.uuid4().hex[:8]}")
         self._futures.append(fut)
-        return fut
+        self._worker_threads()   # a cluster with workers now has been seen with workers
+        return _Handle(fut, self)
 
     @staticmethod
     def collect(handle, workdir: Path) -> dict:
-        """Unpack a finished future's folder into ``workdir``; a lost worker becomes a failed run."""
+        """Unpack a finished future's folder into ``workdir``; a lost worker, or a cluster left
+        without workers, becomes a failed run."""
+        if not handle.future.done():
+            handle.future.cancel()
+            return _failed(f"dask: {handle.lost()}")
         try:
-            marker, files = handle.result()
+            marker, files = handle.future.result()
         except Exception as exc:
             return _failed(f"dask: {type(exc).__name__}: {exc}")
         try:

@@ -327,7 +327,7 @@ bool parse_positive_int(const std::string &s, long &out) {
 
 FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
     : Fix(lmp, narg, arg), slots_(0), intact_(0), placed_(false), criterion_(STRESS), damping_(0.0),
-      separation_(0.0), contact_(true), middle_(false), breaklog_(NULL), nbonds_(0), periodic_(false), verified_at_build_(-1),
+      separation_(0.0), contact_(true), middle_(false), breaklog_(NULL), frame_every_(0), nbonds_(0), periodic_(false), verified_at_build_(-1),
       excluded_at_build_(-1) {
   for (int t = 0; t < MAX_TYPES; t++) nbroken_type_[t] = 0;
 
@@ -364,6 +364,16 @@ FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
       else error->all(FLERR, "fix tomatodem/bond: point must be split or middle");
     } else if (std::strcmp(key, "breaklog") == 0) {
       logfile = arg[iarg + 1];
+    } else if (std::strcmp(key, "frames") == 0) {
+      long every;
+      if (iarg + 2 >= narg || !parse_positive_int(val, every))
+        error->all(FLERR, "fix tomatodem/bond: frames needs EVERY (steps, > 0) and a file name with one '*'");
+      frame_every_ = every;
+      frame_pattern_ = arg[iarg + 2];
+      const size_t star = frame_pattern_.find('*');
+      if (star == std::string::npos || frame_pattern_.find('*', star + 1) != std::string::npos)
+        error->all(FLERR, "fix tomatodem/bond: the frames file name needs exactly one '*' (the step)");
+      iarg++;  // the keyword took two values
     } else {
       error->all(FLERR, "Illegal fix tomatodem/bond command: unknown keyword");
     }
@@ -544,6 +554,7 @@ void FixBondTomatodem::place_bonds() {
   periodic_ = domain->xperiodic || domain->yperiodic || domain->zperiodic;
   double *radius = atom->radius, *rmass = atom->rmass;
   if (damping_ > 0.0) damping_groups_.resize(groups_.size());
+  if (frame_every_ > 0) rest_length_.resize(slots_);
   const std::vector<Params> from_file(params_);
   params_.clear();
   std::map<std::pair<int, std::pair<double, double> >, int> record;
@@ -553,7 +564,8 @@ void FixBondTomatodem::place_bonds() {
     const int l = k % LANES;
     const int i = g.local[0][l] = local_index(t.tag[0][l]), j = g.local[1][l] = local_index(t.tag[1][l]);
     Vec3 n;
-    bond_axis(i, j, n);
+    const double len = bond_axis(i, j, n);
+    if (frame_every_ > 0) rest_length_[k] = len;
     set_lane(g.n, l, n);
     const std::pair<std::map<std::pair<int, std::pair<double, double> >, int>::iterator, bool> slot = record.insert(
         std::make_pair(std::make_pair(g.param[l], std::make_pair(radius[i], radius[j])), static_cast<int>(params_.size())));
@@ -601,9 +613,15 @@ void FixBondTomatodem::setup(int) {
   place_bonds();
   verified_at_build_ = -1;  // atoms may have been sorted, exchanged or deleted between runs
   apply(false);
+  if (frame_every_ > 0 && update->ntimestep % frame_every_ == 0) write_frame();
 }
 
-void FixBondTomatodem::post_force(int) { apply(true); }
+// A frame is written after the step's pass, so it lists the bonds intact after the step's
+// breaks, in the state the dump of the same step sees (x does not change after post_force).
+void FixBondTomatodem::post_force(int) {
+  apply(true);
+  if (frame_every_ > 0 && update->ntimestep % frame_every_ == 0) write_frame();
+}
 
 // Setup builds the lists and then sets neighbor->ncalls to 0, so setup always excludes and
 // the run's first rebuild (ncalls 1) is told apart from it.
@@ -705,6 +723,7 @@ void FixBondTomatodem::check_local_indices() {
       }
       d.param[m] = g.param[l];
       d.dead &= ~(1 << m);
+      if (!rest_length_.empty()) rest_length_[out] = rest_length_[k];
       if (damped) {
         const DampingGroup &cg = damping_groups_[k / LANES];
         DampingGroup &cd = damping_groups_[out / LANES];
@@ -717,6 +736,7 @@ void FixBondTomatodem::check_local_indices() {
     out++;
   }
   slots_ = intact_ = out;
+  if (!rest_length_.empty()) rest_length_.resize(out);
   groups_.resize((out + LANES - 1) / LANES);
   tags_.resize(groups_.size());
   if (damped) damping_groups_.resize(groups_.size());
@@ -904,6 +924,45 @@ void FixBondTomatodem::log_break(int param, int tag_a, int tag_b, const Vec3 &at
                static_cast<long>(update->ntimestep), update->get_cur_time(), params_[param].type, tag_a, tag_b,
                at.x, at.y, at.z, which, sigma, tau);
   std::fflush(breaklog_);
+}
+
+// One row per intact bond (list order): its atoms, the magnitude of its elastic force
+// (F_n n + F_t: what the bond carries, damping not included, as in the breakage test) and the
+// stress ratio, the largest utilisation of the break rules in force (docs/frames.md):
+//   sigma/sigma_max, tau/tau_max with sigma, tau exactly as the pass forms them, and with
+//   `separation F` the stretch over the stretch the rule allows, (d - d0)/(F (r_a + r_b) - d0)
+//   (0 without it). The pass breaks a bond once one of them exceeds 1, so an intact bond's
+//   ratio is at most 1.
+void FixBondTomatodem::write_frame() {
+  std::string path(frame_pattern_);
+  char step[32];
+  std::snprintf(step, sizeof step, "%ld", static_cast<long>(update->ntimestep));
+  path.replace(path.find('*'), 1, step);
+  FILE *out = std::fopen(path.c_str(), "w");
+  if (!out) error->all(FLERR, "fix tomatodem/bond: cannot open a frames file");
+  std::fprintf(out, "id1,id2,bond_force_N,sigma_ratio,tau_ratio,separation_ratio,stress_ratio\n");
+  for (size_t k = 0; k < slots_; k++) {
+    const BondGroup &g = groups_[k / LANES];
+    const int l = k % LANES;
+    if (g.dead >> l & 1) continue;
+    const Params &p = params_[g.param[l]];
+    const double fn = g.fn[l], mn = g.mn[l];
+    const Vec3 ft = lane(g.ft, l), mt = lane(g.mt, l);
+    const double ft_len = std::sqrt(dot(ft, ft));
+    double sigma = -fn * p.inv_area, tau = ft_len * p.inv_area;
+    if (criterion_ == STRESS) {
+      sigma = sigma + std::sqrt(dot(mt, mt)) * p.bend_stress;
+      tau = tau + std::fabs(mn) * p.twist_stress;
+    }
+    const Vec3 d = separation(g.local[0][l], g.local[1][l]);
+    const double len = std::sqrt(dot(d, d));
+    const double rest = rest_length_[k];
+    const double by_sigma = sigma / p.sigma_max, by_tau = tau / p.tau_max;
+    const double by_gap = separation_ > 0.0 ? (len - rest) / (p.gap_max - rest) : 0.0;
+    std::fprintf(out, "%d,%d,%.17g,%.17g,%.17g,%.17g,%.17g\n", tags_[k / LANES].tag[0][l], tags_[k / LANES].tag[1][l],
+                 std::sqrt(fn * fn + dot(ft, ft)), by_sigma, by_tau, by_gap, std::max(std::max(by_sigma, by_tau), by_gap));
+  }
+  if (std::fclose(out) != 0) error->all(FLERR, "fix tomatodem/bond: cannot write a frames file");
 }
 
 double FixBondTomatodem::compute_vector(int n) {

@@ -3,7 +3,7 @@
 Deck syntax:
   fix ID all tomatodem/bond file BONDFILE [criterion stress|force] [damping BETA]
                                           [separation F] [contact on|off] [point split|middle]
-                                          [breaklog CSVFILE]
+                                          [breaklog CSVFILE] [frames EVERY PATTERN]
 
 Needs `atom_style sphere`, `atom_modify map array`, `communicate single vel yes`, one MPI
 process (bond state is a global list keyed by atom tags; domain decomposition is refused).
@@ -14,6 +14,9 @@ interaction per pair): the fix takes intact bonded pairs out of the granular pai
 neighbour list after every build, and a pair whose bond breaks gets its contact back at
 the next step's re-neighbouring.
 
+`frames EVERY PATTERN`: every EVERY steps from step 0, the intact bonds' loads as a CSV file named
+PATTERN with its `*` replaced by the step (docs/frames.md: the stress ratio).
+
 Global vector f_ID[n]: [1] intact bonds, [2] broken bonds, [3] elastic energy stored in
 the intact bonds (J), [3+t] broken bonds of type t (t = 1..8).
 */
@@ -22,6 +25,7 @@ the intact bonds (J), [3+t] broken bonds of type t (t = 1..8).
 
 #include <cstdio>
 #include <cstdlib>
+#include <string>
 #include <vector>
 
 #include "fix.h"
@@ -136,6 +140,7 @@ class FixBondTomatodem : public Fix {
   void step_bonds(bool advance);
   template <bool ADVANCE, bool DAMPED>
   void pass_groups();
+  void write_frame();
   void log_break(int param, int tag_a, int tag_b, const Vec3 &at, double sigma, double tau, const char *which);
   int local_index(int tag);
   void exclude_bonded_pairs();
@@ -156,6 +161,11 @@ class FixBondTomatodem : public Fix {
   bool contact_;       // bonded pairs also in the pair style's contact (EDEM); false: bond only
   bool middle_;        // contact point in the middle of the overlap or gap (`point middle`), not split by radius
   FILE *breaklog_;
+  bigint frame_every_;          // `frames EVERY`; 0: no bond frames
+  std::string frame_pattern_;   // file name with one '*' for the step
+  // Centre distance of each bond at its first setup, in list order like groups_ (compacted
+  // with it); kept only with frames, for the separation rule's share of the stress ratio.
+  std::vector<double> rest_length_;
   int nbonds_;  // as read from the file
   int nbroken_type_[MAX_TYPES];
   bool periodic_;  // any periodic dimension: separation() takes the nearest image

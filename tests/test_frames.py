@@ -1,7 +1,7 @@
 """Frames written by each solver during a run (output.frames), turned into a ParaView time series
 by `tomatodem shear --frames N --vtk DIR`, read back with VTK's own XML reader (Debian's
-python3-vtk9): frame count, particle counts, and bonds leaving the intact set for the broken set
-at the step the solver logged their break."""
+python3-vtk9): frame count, particle counts, bonds leaving the intact set for the broken set
+at the step the solver logged their break, and the bonds' stress ratios and forces (docs/frames.md)."""
 
 from __future__ import annotations
 
@@ -45,7 +45,10 @@ print(json.dumps(out))
 
 
 def tiny_case():
-    return weak_case().with_values({"fidelity.segment_length_m": 2e-3})
+    # YADE's pass every 5 steps, not the case's 50: at 50 this weak stem shatters in YADE (its
+    # kinetic energy x100 in 400 steps, 2,873 of 2,898 bonds broken by step 1,300; docs/journal.md,
+    # "Frames"), a run in which no bond's breaking follows its load.
+    return weak_case().with_values({"fidelity.segment_length_m": 2e-3, "fidelity.yade_check_interval": 5})
 
 
 @pytest.fixture(scope="module", params=["liggghts", "yade"])
@@ -82,7 +85,8 @@ def test_the_series_has_the_frames_the_solver_wrote_with_every_particle(series):
     np.testing.assert_allclose(times, np.array(steps) * meta["dt_s"] * meta["blade_velocity_m_s"] / meta["test_speed_m_s"])
     for p in particles:
         assert p["points"] == n and p["verts"] == n
-        assert set(p["arrays"]) == {"radius_m", "layer", "velocity_m_s", "speed_m_s", "force_N", "id"}
+        assert set(p["arrays"]) == {"radius_m", "layer", "velocity_m_s", "speed_m_s", "force_N", "id",
+                                    "max_stress_ratio", "bond_force_sum_N"}
         assert p["arrays"]["id"] == list(range(1, n + 1))
     for name in ("bonds", "broken"):
         assert all(p["points"] == n for p in _by_part(series["parts"], name))
@@ -185,3 +189,107 @@ def test_cut_pictures_come_from_the_stored_run_and_are_the_same_from_a_copy(seri
         raw = _raw_frame(series["folder"], step)
         assert pic["particles"] == int((np.abs(raw[:, 1]) <= half + radii).sum()) > 0
     assert a["pictures"][1]["broken_bonds"] >= a["pictures"][0]["broken_bonds"]
+
+
+BOND_ARRAYS = {"bond", "bond_type", "bond_force_N", "sigma_ratio", "tau_ratio", "separation_ratio", "stress_ratio"}
+
+
+def _frame_steps(series) -> list[int]:
+    meta = json.loads((series["folder"] / "run.json").read_text())
+    return frame_steps(meta["n_steps"], meta["frame_every"])
+
+
+def test_bond_frames_have_one_schema_and_finite_ratios_bounded_by_the_break_rule(series):
+    case = load_case(series["tmp"] / "case.toml")
+    steps = _frame_steps(series)
+    for step in steps:   # what the solver wrote, the same header from both
+        header = (series["folder"] / f"bondframe.{step}.csv").read_text().splitlines()[0]
+        assert header == "id1,id2,bond_force_N,sigma_ratio,tau_ratio,separation_ratio,stress_ratio"
+    intact = _by_part(series["parts"], "bonds")
+    loaded = 0
+    for step, part in zip(steps, intact):
+        a = {k: np.asarray(v) for k, v in part["arrays"].items()}
+        if part["lines"] == 0:
+            continue
+        assert set(a) == BOND_ARRAYS and all(len(v) == part["lines"] for v in a.values())
+        for name in BOND_ARRAYS - {"bond", "bond_type"}:
+            assert np.isfinite(a[name]).all(), name
+        assert (a["stress_ratio"] >= 0).all() and (a["bond_force_N"] >= 0).all() and (a["tau_ratio"] >= 0).all()
+        np.testing.assert_array_equal(a["stress_ratio"], np.maximum.reduce([a["sigma_ratio"], a["tau_ratio"],
+                                                                           a["separation_ratio"]]))
+        if step == 0:   # bonds start unstressed
+            assert not a["stress_ratio"].any() and not a["bond_force_N"].any()
+        loaded += int((a["stress_ratio"] > 0.5).sum())
+        if series["solver"] == "liggghts":
+            # The fix tests every bond every step and writes after the step's breaks.
+            assert a["stress_ratio"].max() <= 1.0
+        elif step % case.fidelity.yade_check_interval == 0:
+            # A frame on a step of YADE's pass, after it: no bond left past the stress criterion.
+            assert max(a["sigma_ratio"].max(), a["tau_ratio"].max()) <= 1.0
+    assert loaded > 0
+    # The frame steps fall on YADE's pass, so that the check above runs.
+    assert series["solver"] == "liggghts" or steps[1] % case.fidelity.yade_check_interval == 0
+
+
+def test_the_separation_ratio_is_the_stretch_over_the_rules_allowance_from_the_frames_positions(series):
+    """Recomputed from the particle frames alone: d from the frame, d_0 from frame 0."""
+    case = load_case(series["tmp"] / "case.toml")
+    assert case.bonds.break_on_separation
+    specimen = PackingCache(series["tmp"] / "store").specimen(case)
+    bonds, radii = np.asarray(specimen.bonds, np.int64), specimen.radii
+    steps = _frame_steps(series)
+    first = _raw_frame(series["folder"], steps[0])[:, 1:4]
+    rest = np.linalg.norm(first[bonds[:, 1]] - first[bonds[:, 0]], axis=1)
+    limit = case.bonds.contact_radius_factor * (radii[bonds[:, 0]] + radii[bonds[:, 1]])
+    checked = 0
+    for step, part in zip(steps, _by_part(series["parts"], "bonds")):
+        if not part["lines"]:
+            continue
+        k = np.asarray(part["arrays"]["bond"])
+        pos = _raw_frame(series["folder"], step)[:, 1:4]
+        d = np.linalg.norm(pos[bonds[k, 1]] - pos[bonds[k, 0]], axis=1)
+        np.testing.assert_allclose(part["arrays"]["separation_ratio"], (d - rest[k]) / (limit[k] - rest[k]),
+                                   rtol=1e-6, atol=1e-6)
+        checked += len(k)
+    assert checked > len(bonds)
+
+
+def test_particles_carry_the_largest_ratio_and_the_force_sum_of_their_intact_bonds(series):
+    case = load_case(series["tmp"] / "case.toml")
+    bonds = np.asarray(PackingCache(series["tmp"] / "store").specimen(case).bonds, np.int64)
+    nonzero = 0
+    for particles, intact in zip(_by_part(series["parts"], "particles"), _by_part(series["parts"], "bonds")):
+        n = particles["points"]
+        largest, total = [0.0] * n, [0.0] * n
+        b = intact["arrays"]
+        for k, ratio, force in zip(b.get("bond", []), b.get("stress_ratio", []), b.get("bond_force_N", [])):
+            for end in bonds[k]:
+                largest[end] = max(largest[end], ratio)
+                total[end] += force
+        assert particles["arrays"]["max_stress_ratio"] == largest
+        np.testing.assert_allclose(particles["arrays"]["bond_force_sum_N"], total, rtol=1e-12, atol=0.0)
+        nonzero += sum(1 for v in largest if v > 0)
+    assert nonzero > 0
+
+
+def test_bonds_that_break_before_the_next_frame_were_the_more_loaded(series):
+    """Between two frames (the first excepted: every bond starts at 0), the bonds that break had
+    the higher mean stress ratio in the earlier frame than those that survive the interval."""
+    case = load_case(series["tmp"] / "case.toml")
+    bonds = np.asarray(PackingCache(series["tmp"] / "store").specimen(case).bonds, np.int64)
+    index = {(int(a), int(b)): k for k, (a, b) in enumerate(bonds)}
+    log = pd.read_csv(series["folder"] / "breaks.csv")
+    pairs = log[["id1", "id2"]].to_numpy() - 1 if "id1" in log else log[["a", "b"]].to_numpy()
+    broke = {index[(min(a, b), max(a, b))]: int(s) for (a, b), s in zip(pairs, log["step"])}
+    steps = _frame_steps(series)
+    intact = _by_part(series["parts"], "bonds")
+    compared = []
+    for f in range(1, len(steps) - 1):
+        ratio = dict(zip(intact[f]["arrays"].get("bond", []), intact[f]["arrays"].get("stress_ratio", [])))
+        breaking = [r for k, r in ratio.items() if steps[f] < broke.get(k, -1) <= steps[f + 1]]
+        surviving = [r for k, r in ratio.items() if not steps[f] < broke.get(k, -1) <= steps[f + 1]]
+        if len(breaking) >= 10 and len(surviving) >= 10:
+            compared.append((np.mean(breaking), np.mean(surviving)))
+    assert len(compared) >= 2
+    for breaking, surviving in compared:
+        assert breaking > surviving

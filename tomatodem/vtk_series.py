@@ -4,9 +4,12 @@ ASCII, 17 significant digits, no VTK library needed to write).
 
 Parts of every frame (``part`` in the .pvd; ParaView shows each as a block):
   0 particles: one vertex per particle; radius_m, layer, velocity_m_s (3), speed_m_s, force_N
-    (magnitude of the particle's total force: contacts and bonds), id (1-based)
+    (magnitude of the particle's total force: contacts and bonds), id (1-based), and from its
+    intact bonds max_stress_ratio (the largest of their stress ratios) and bond_force_sum_N (the
+    sum of their force magnitudes), 0 for a particle without
   1 bonds: the bonds intact at the frame, lines between the particles; bond (specimen index),
-    bond_type
+    bond_type, bond_force_N, sigma_ratio, tau_ratio, separation_ratio, stress_ratio
+    (docs/frames.md)
   2 broken: the bonds broken at or before the frame; bond, break_step, break_time_s
   3 blade, 4 anvil: their triangles where they are at the frame
 Parts 0-2 share the frame's particle positions as points. Use a Glyph filter (sphere, scale by
@@ -20,7 +23,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .frames import RunFrames
+from .frames import BOND_VALUES, RunFrames, particle_bond_load
 from .specimen.vtk import _rows
 
 PARTS = ("particles", "bonds", "broken", "blade", "anvil")
@@ -75,13 +78,20 @@ def frame_parts(frames: RunFrames, f: int) -> dict[str, str]:
     kept = np.flatnonzero(intact)
     vel, force = frames.velocities[f], frames.forces[f]
     triangles = {"blade": frames.blade[f], "anvil": frames.anvil}
+    particle_data = [
+        ("radius_m", frames.radii, "Float64"), ("layer", frames.layer, "Int32"),
+        ("velocity_m_s", vel, "Float64"), ("speed_m_s", np.linalg.norm(vel, axis=1), "Float64"),
+        ("force_N", np.linalg.norm(force, axis=1), "Float64"), ("id", np.arange(1, n + 1), "Int64")]
+    bond_data = [("bond", kept, "Int64"), ("bond_type", frames.bond_type[kept], "Int32")]
+    if frames.bond_values is not None:   # runs written before the solvers wrote bond frames have none
+        values = frames.bond_values[f, kept]
+        bond_data += [(name, values[:, k], "Float64") for k, name in enumerate(BOND_VALUES)]
+        largest, total = particle_bond_load(n, bonds[kept], frames.bond_value("stress_ratio", f)[kept],
+                                            frames.bond_value("bond_force_N", f)[kept])
+        particle_data += [("max_stress_ratio", largest, "Float64"), ("bond_force_sum_N", total, "Float64")]
     parts = {
-        "particles": polydata(pos, verts=np.arange(n), point_data=[
-            ("radius_m", frames.radii, "Float64"), ("layer", frames.layer, "Int32"),
-            ("velocity_m_s", vel, "Float64"), ("speed_m_s", np.linalg.norm(vel, axis=1), "Float64"),
-            ("force_N", np.linalg.norm(force, axis=1), "Float64"), ("id", np.arange(1, n + 1), "Int64")]),
-        "bonds": polydata(pos, lines=bonds[kept], cell_data=[
-            ("bond", kept, "Int64"), ("bond_type", frames.bond_type[kept], "Int32")]),
+        "particles": polydata(pos, verts=np.arange(n), point_data=particle_data),
+        "bonds": polydata(pos, lines=bonds[kept], cell_data=bond_data),
         "broken": polydata(pos, lines=bonds[broken], cell_data=[
             ("bond", broken, "Int64"), ("break_step", frames.broken_at[broken], "Int64"),
             # Steps to test time as the history does (time is linear in the step).

@@ -926,6 +926,16 @@ void FixBondTomatodem::log_break(int param, int tag_a, int tag_b, const Vec3 &at
   std::fflush(breaklog_);
 }
 
+template <class F>
+void FixBondTomatodem::each_intact_bond(F f) const {
+  for (size_t k = 0; k < slots_; k++) {
+    const BondGroup &g = groups_[k / LANES];
+    const int l = k % LANES;
+    if (g.dead >> l & 1) continue;
+    f(k, params_[g.param[l]], g.fn[l], lane(g.ft, l), g.mn[l], lane(g.mt, l));
+  }
+}
+
 // One row per intact bond (list order): its atoms, the magnitude of its elastic force
 // (F_n n + F_t: what the bond carries, damping not included, as in the breakage test) and the
 // stress ratio, the largest utilisation of the break rules in force (docs/frames.md):
@@ -941,13 +951,9 @@ void FixBondTomatodem::write_frame() {
   FILE *out = std::fopen(path.c_str(), "w");
   if (!out) error->all(FLERR, "fix tomatodem/bond: cannot open a frames file");
   std::fprintf(out, "id1,id2,bond_force_N,sigma_ratio,tau_ratio,separation_ratio,stress_ratio\n");
-  for (size_t k = 0; k < slots_; k++) {
+  each_intact_bond([&](size_t k, const Params &p, double fn, const Vec3 &ft, double mn, const Vec3 &mt) {
     const BondGroup &g = groups_[k / LANES];
     const int l = k % LANES;
-    if (g.dead >> l & 1) continue;
-    const Params &p = params_[g.param[l]];
-    const double fn = g.fn[l], mn = g.mn[l];
-    const Vec3 ft = lane(g.ft, l), mt = lane(g.mt, l);
     const double ft_len = std::sqrt(dot(ft, ft));
     double sigma = -fn * p.inv_area, tau = ft_len * p.inv_area;
     if (criterion_ == STRESS) {
@@ -961,7 +967,7 @@ void FixBondTomatodem::write_frame() {
     const double by_gap = separation_ > 0.0 ? (len - rest) / (p.gap_max - rest) : 0.0;
     std::fprintf(out, "%d,%d,%.17g,%.17g,%.17g,%.17g,%.17g\n", tags_[k / LANES].tag[0][l], tags_[k / LANES].tag[1][l],
                  std::sqrt(fn * fn + dot(ft, ft)), by_sigma, by_tau, by_gap, std::max(std::max(by_sigma, by_tau), by_gap));
-  }
+  });
   if (std::fclose(out) != 0) error->all(FLERR, "fix tomatodem/bond: cannot write a frames file");
 }
 
@@ -970,15 +976,9 @@ double FixBondTomatodem::compute_vector(int n) {
   if (n == 1) return static_cast<double>(nbonds_ - static_cast<int>(intact_));
   if (n == 2) {
     double e = 0.0;
-    for (size_t k = 0; k < slots_; k++) {
-      const BondGroup &g = groups_[k / LANES];
-      const int l = k % LANES;
-      if (g.dead >> l & 1) continue;
-      const Params &p = params_[g.param[l]];
-      const double fn = g.fn[l], mn = g.mn[l];
-      const Vec3 ft = lane(g.ft, l), mt = lane(g.mt, l);
+    each_intact_bond([&](size_t, const Params &p, double fn, const Vec3 &ft, double mn, const Vec3 &mt) {
       e += 0.5 * (fn * fn / p.kn_a + dot(ft, ft) / p.ks_a + mn * mn / p.ks_j + dot(mt, mt) / p.kn_j2);
-    }
+    });
     return e;
   }
   return nbroken_type_[n - 3];

@@ -141,6 +141,9 @@ class FixBondTomatodem : public Fix {
   template <bool ADVANCE, bool DAMPED>
   void pass_groups();
   void write_frame();
+  // Calls f(slot, Params, F_n, F_t, M_n, M_t) for each intact bond in list order.
+  template <class F>
+  void each_intact_bond(F f) const;
   void log_break(int param, int tag_a, int tag_b, const Vec3 &at, double sigma, double tau, const char *which);
   int local_index(int tag);
   void exclude_bonded_pairs();

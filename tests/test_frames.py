@@ -45,10 +45,10 @@ print(json.dumps(out))
 
 
 def tiny_case():
-    # YADE's pass every 5 steps, not the case's 50: at 50 this weak stem shatters in YADE (its
+    # YADE's pass every 10 steps, not the case's 50: at 50 this weak stem shatters in YADE (its
     # kinetic energy x100 in 400 steps, 2,873 of 2,898 bonds broken by step 1,300; docs/journal.md,
     # "Frames"), a run in which no bond's breaking follows its load.
-    return weak_case().with_values({"fidelity.segment_length_m": 2e-3, "fidelity.yade_check_interval": 5})
+    return weak_case().with_values({"fidelity.segment_length_m": 2e-3, "fidelity.yade_check_interval": 10})
 
 
 @pytest.fixture(scope="module", params=["liggghts", "yade"])
@@ -183,12 +183,17 @@ def test_cut_pictures_come_from_the_stored_run_and_are_the_same_from_a_copy(seri
     t_of = steps * meta["dt_s"] * meta["blade_velocity_m_s"] / meta["test_speed_m_s"]
     with np.load(series["folder"] / "frames.npz") as setup:
         radii, half = setup["radii"], np.abs(setup["blade"][..., 0]).max()
+    log = pd.read_csv(series["folder"] / "breaks.csv")
+    pairs = log[["id1", "id2"]].to_numpy() - 1 if "id1" in log else log[["a", "b"]].to_numpy()
     for t, pic in zip(times, a["pictures"]):
         step = int(steps[np.argmin(np.abs(t_of - t))])
         assert pic["step"] == step
         raw = _raw_frame(series["folder"], step)
         assert pic["particles"] == int((np.abs(raw[:, 1]) <= half + radii).sum()) > 0
-    assert a["pictures"][1]["broken_bonds"] >= a["pictures"][0]["broken_bonds"]
+        # Broken by then, midpoint in the blade's slab (the count can fall as fragments move out).
+        mid_x = 0.5 * (raw[pairs[:, 0], 1] + raw[pairs[:, 1], 1])[log["step"].to_numpy() <= step]
+        assert pic["broken_bonds"] == int((np.abs(mid_x) <= half).sum())
+    assert a["pictures"][1]["broken_bonds"] > 0
 
 
 BOND_ARRAYS = {"bond", "bond_type", "bond_force_N", "sigma_ratio", "tau_ratio", "separation_ratio", "stress_ratio"}

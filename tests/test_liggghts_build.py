@@ -17,7 +17,7 @@ from tomatodem.solvers.base import file_sha256
 from tomatodem.solvers.liggghts import profile
 from tomatodem.solvers.liggghts.bondfile import write_bond_file
 from tomatodem.solvers.liggghts.lattice import write_lattice_deck
-from tomatodem.solvers.liggghts.twobody import CONTACT, read_thermo, run_two_particle, write_deck
+from tomatodem.solvers.liggghts.twobody import CONTACT, read_dump, read_thermo, run_two_particle, write_deck
 from tomatodem.solvers.render import num, num_column
 
 pytestmark = pytest.mark.solver
@@ -114,6 +114,52 @@ def test_break_is_logged_and_counted_by_type(executable, cause, tmp_path):
     thermo = read_thermo(tmp_path / profile.LOG)
     assert thermo[-1, 3] == 1  # f_ID[2]: broken bonds
     assert thermo[-1, 5] == 1  # f_ID[3 + type]: broken bonds of the bond's type
+
+
+def test_bond_frames_give_the_closed_form_ratios_of_an_axial_pull_until_the_bond_parts(executable, tmp_path):
+    """Pulled apart along its axis, a bond carries F = k_n A (d - d0): sigma/sigma_max =
+    k_n (d - d0)/sigma_max, and the separation rule's share is (d - d0)/(F (r_a + r_b) - d0),
+    d from the dump of the same step; after the break the frames list no bond."""
+    s = replace(tb.axial(displacement_m=5e-5, steps=2000), separation_factor=1.1, output_every=20)
+    write_deck(s, tmp_path)
+    deck = tmp_path / profile.DECK
+    deck.write_text(deck.read_text().replace("breaklog breaks.csv", "breaklog breaks.csv frames 20 bondframe.*.csv"))
+    profile.PROFILE.run(tmp_path, timeout_s=60)
+    broke = int(next(csv.DictReader(open(tmp_path / "breaks.csv")))["step"])
+    steps, table = read_dump(tmp_path / "particles.dump")
+    d = np.linalg.norm(table[:, 1, 3:6] - table[:, 0, 3:6], axis=1)
+    d0, limit = s.centre_distance_m, s.separation_factor * sum(s.radii_m)
+    b = s.bond
+    area = math.pi * b.radius_m**2
+    ratios = []
+    for step, dist in zip(steps, d):
+        rows = list(csv.DictReader(open(tmp_path / f"bondframe.{step}.csv")))
+        if step >= broke:
+            assert rows == []
+            continue
+        (row,) = rows
+        assert (row["id1"], row["id2"]) == ("1", "2")
+        assert float(row["bond_force_N"]) == pytest.approx(b.kn_N_m3 * area * (dist - d0), rel=1e-6, abs=1e-15)
+        assert float(row["sigma_ratio"]) == pytest.approx(b.kn_N_m3 * (dist - d0) / b.sigma_max_Pa, rel=1e-6, abs=1e-12)
+        assert float(row["tau_ratio"]) == pytest.approx(0.0, abs=1e-9)
+        assert float(row["separation_ratio"]) == pytest.approx((dist - d0) / (limit - d0), rel=1e-9, abs=1e-12)
+        assert float(row["stress_ratio"]) == max(float(row[k]) for k in ("sigma_ratio", "tau_ratio", "separation_ratio"))
+        ratios.append(float(row["stress_ratio"]))
+    assert 0 < broke < steps[-1] and ratios[0] == 0.0
+    # Rising to the rule's limit: the last frame before the break is within one frame's stretch of 1.
+    assert np.all(np.diff(ratios) > 0) and 1.0 - 20 / broke * 1.5 < ratios[-1] <= 1.0
+
+
+@pytest.mark.parametrize("option, message", [("frames 0 bondframe.*.csv", "frames needs EVERY"),
+                                             ("frames 10 bondframe.csv", "exactly one '*'"),
+                                             ("frames 10", "frames needs EVERY")])
+def test_fix_refuses_bad_frames_options(executable, tmp_path, option, message):
+    write_deck(tb.axial(steps=10), tmp_path)
+    deck = tmp_path / profile.DECK
+    deck.write_text(deck.read_text().replace("breaklog breaks.csv", f"breaklog breaks.csv {option}"))
+    with pytest.raises(SolverError, match="tomatodem/bond") as err:
+        profile.PROFILE.run(tmp_path, timeout_s=60)
+    assert message in str(err.value)
 
 
 def test_bond_state_survives_atom_sorting(executable, tmp_path):

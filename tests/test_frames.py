@@ -46,7 +46,7 @@ print(json.dumps(out))
 
 def tiny_case():
     # YADE's pass every 10 steps, not the case's 50: at 50 this weak stem shatters in YADE (its
-    # kinetic energy x100 in 400 steps, 2,873 of 2,898 bonds broken by step 1,300; docs/journal.md,
+    # kinetic energy x160 in 420 steps, 2,845 of 2,898 bonds broken by step 1,290; docs/journal.md,
     # "Frames"), a run in which no bond's breaking follows its load.
     return weak_case().with_values({"fidelity.segment_length_m": 2e-3, "fidelity.yade_check_interval": 10})
 

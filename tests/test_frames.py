@@ -47,7 +47,7 @@ print(json.dumps(out))
 def tiny_case():
     # YADE's pass every 10 steps, not the case's 50: at 50 this weak stem shatters in YADE (its
     # kinetic energy x160 in 420 steps, 2,845 of 2,898 bonds broken by step 1,290; docs/journal.md,
-    # "Frames"), a run in which no bond's breaking follows its load.
+    # "Frames"), a run in which the bonds that break next are not the more loaded ones.
     return weak_case().with_values({"fidelity.segment_length_m": 2e-3, "fidelity.yade_check_interval": 10})
 
 

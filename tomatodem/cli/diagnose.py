@@ -13,10 +13,12 @@ from ..diagnosis.measured import check_window, load_measured
 from ..diagnosis.recalibrate import RESPONSES
 from ..effects import EFFECTS_CATALOG
 from ..errors import CaseError
+from ..experiments import KINDS, tool
 from ..simulate import default_store
 from ..solvers import SOLVERS
 from ..jsonsafe import plain
 from ._output import emit, json_option
+from .bend import bending_case
 
 
 def _positive(field, value):
@@ -30,6 +32,11 @@ def _positive(field, value):
 @click.option("--measured", "measured_path", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Curve CSV (time_s or displacement_m, force_N) or peaks CSV (peak, force_N, time_s).")
 @click.option("--solver", type=click.Choice(SOLVERS), default="liggghts", show_default=True)
+@click.option("--test", type=click.Choice(list(KINDS)), default="blade_shear", show_default=True,
+              help="The test the measured data come from.")
+@click.option("--specimen-table", "table", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
+              help="three_point_bending: per-root table (CSV with Row, Plant, WR_number, Root, WR, ao, bo, ai2, bi2, UL).")
+@click.option("--specimen", default=None, help="three_point_bending: the root's ID in the table, e.g. 1267-P1-W1-2-BWR.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Folder for report.md, PNGs, diagnosis.json and diagnosed-case.toml (default: ./diagnosis-<case>).")
 @click.option("--candidate", "candidates", multiple=True, type=click.Choice(list(EFFECTS_CATALOG)),
@@ -54,14 +61,16 @@ def _positive(field, value):
 @click.option("--check", "check_only", is_flag=True,
               help="Only check the case and the measured file (exit 2 naming what is wrong); run nothing, write nothing.")
 @json_option
-def diagnose(case_name, measured_path, solver, out, candidates, grid_points, force_sd_N, time_sd_s, recalibrate_on,
-             n_packings, max_effects, jobs, store, no_progress, check_only, as_json):
+def diagnose(case_name, measured_path, solver, test, table, specimen, out, candidates, grid_points, force_sd_N, time_sd_s,
+             recalibrate_on, n_packings, max_effects, jobs, store, no_progress, check_only, as_json):
     """Fit each missing effect to MEASURED, keep the one that beats the noise, report before/after."""
-    case = load_case(case_name)
+    if table is not None and test != "three_point_bending":
+        raise CaseError("--specimen-table", "a root of a table is a bending specimen: give --test three_point_bending")
+    case = bending_case(case_name, table, specimen) if table is not None or specimen is not None else load_case(case_name)
     _positive("peak-force-sd", force_sd_N)
     _positive("peak-time-sd", time_sd_s)
-    measured = load_measured(measured_path, case.test.speed_m_s)
-    check_window(measured, case)
+    measured = load_measured(measured_path, tool(case, test).speed_m_s)
+    check_window(measured, case, test)
     if check_only:
         n = measured.time_s.size if measured.kind == "curve" else len(measured.peaks) // 2
         emit({"measured": measured.source, "kind": measured.kind, "samples": n, "ok": True}, as_json,
@@ -69,11 +78,11 @@ def diagnose(case_name, measured_path, solver, out, candidates, grid_points, for
                   f"within the stroke of {case.meta.name}: ok")
         return
     out = out or Path(f"diagnosis-{case.meta.name}")
-    sim = Simulator(store or default_store(), solver, jobs=jobs, progress=not no_progress)
+    sim = Simulator(store or default_store(), solver, jobs=jobs, progress=not no_progress, test=test)
     d = run_diagnosis(case, measured, sim, candidates=list(candidates) or None, force_sd_N=force_sd_N,
                       time_sd_s=time_sd_s, grid_points=grid_points, recalibrate_on=recalibrate_on,
                       n_packings=n_packings, max_effects=max_effects)
-    pictures = before_after(case, d.diagnosed_case, sim.store, solver, out, jobs=jobs, progress=not no_progress)
+    pictures = before_after(case, d.diagnosed_case, sim.store, solver, out, jobs=jobs, progress=not no_progress, test=test)
     s = report.write(d, out, case.meta.name, measured.source, pictures)
     (out / "diagnosis.json").write_text(_json(s))
     rows = [f"  step {r['step']} {r['rank']}. {r['effect']:<16} {r['parameter']} = {r['value']:<11.4g} dBIC {r['delta_bic']:+9.1f}  "

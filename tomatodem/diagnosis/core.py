@@ -37,6 +37,7 @@ import numpy as np
 
 from ..effects import EFFECTS_CATALOG, MEASUREMENT, measured_curve, physical_only, with_effects
 from ..errors import CaseError
+from ..experiments import experiment, tool
 from ..features import smoothing_window
 from ..simulate import PackingCache, deck_request, ensemble, simulate
 from . import stats
@@ -63,10 +64,14 @@ def packings(case, n: int) -> list:
 
 
 class Simulator:
-    """Curves of cases on one solver through the run store (the diagnosis' only side effect)."""
+    """Curves of cases in one test on one solver through the run store (the diagnosis' only side
+    effect), on the test's recorded axis: time from where its recorder reads zero (the blade's
+    start; a bending nose's contact)."""
 
-    def __init__(self, store, solver: str = "liggghts", jobs: int | None = None, progress: bool = False):
+    def __init__(self, store, solver: str = "liggghts", jobs: int | None = None, progress: bool = False,
+                 test: str = "blade_shear"):
         self.store, self.solver, self.jobs, self.progress = store, solver, jobs, progress
+        self.test = experiment(test).name
         self.requested: set = set()   # distinct run ids asked for, from the store or fresh
         self.ran: set = set()         # of which the solver ran (a set: a batch may ask for one run twice)
 
@@ -78,7 +83,7 @@ class Simulator:
         """Why the solver cannot run ``case`` (e.g. YADE has no viscous bond damping), or None."""
         case = physical_only(case)
         try:
-            deck_request(case, self.solver, PackingCache(self.store).specimen(case))
+            deck_request(case, self.solver, PackingCache(self.store).specimen(case), test=self.test)
         except CaseError as exc:
             return str(exc)
         return None
@@ -92,11 +97,12 @@ class Simulator:
         if not cases:
             return []
         # Measurement effects never reach a solver: a case with one is the same run as without.
-        outcomes = simulate([physical_only(c) for c in cases], self.solver, store=self.store,
+        outcomes = simulate([physical_only(c) for c in cases], self.solver, store=self.store, test=self.test,
                             labels=[{"command": "diagnose"}] * len(cases), jobs=self.jobs,
                             progress=self.progress, allow_failed=True)
         out = []
-        for o in outcomes:
+        kind = experiment(self.test)
+        for case, o in zip(cases, outcomes):
             if o.run is not None:
                 self.requested.add(o.run_id)
                 if not o.from_store:
@@ -105,7 +111,8 @@ class Simulator:
                 out.append(o.reason or "failed")
                 continue
             t = o.history.table
-            out.append((t["time_s"].to_numpy(float), t["force_N"].to_numpy(float)))
+            zero_s = kind.recorder_zero_m(case) / tool(case, self.test).speed_m_s
+            out.append((t["time_s"].to_numpy(float) - zero_s, t["force_N"].to_numpy(float)))
         return out
 
 
@@ -154,10 +161,10 @@ BIC_TIE = 0.1
 
 
 def make_target(measured, case, window_end_s: float, force_sd_N: float, time_sd_s: float, blocks: int = 10,
-                model_window: int | None = None):
-    speed = case.test.speed_m_s
+                model_window: int | None = None, test: str = "blade_shear"):
+    speed = tool(case, test).speed_m_s
     if measured.kind == "curve":
-        return CurveTarget(measured, window_end_s, speed, blocks)
+        return CurveTarget(measured, window_end_s, speed, blocks, test)
     return PeaksTarget(measured, speed, force_sd_N, time_sd_s, model_window)
 
 
@@ -179,7 +186,7 @@ class _Fitter:
         self.recalibrate_on = recalibrate_on   # the feature a recalibration restores
         self.declared = declared               # measurement effects of the step's model
         self.n = n
-        self.speed = case.test.speed_m_s
+        self.speed = tool(case, sim.test).speed_m_s
         self.points: dict = {}    # physical effect -> {value: (curve, prediction)}
         self.failed: dict = {}    # physical effect -> [(value, why its run failed)]
 
@@ -258,12 +265,14 @@ def diagnose(case, measured, sim: Simulator, candidates: list[str] | None = None
         raise CaseError("recalibrate-on", f"expected one of {', '.join(RESPONSES)}, got {recalibrate_on!r}")
     if not 1 <= n_packings <= 64:
         raise CaseError("packings", f"expected an integer in [1, 64], got {n_packings!r}")
-    check_window(measured, case)   # before any solver run
+    check_window(measured, case, sim.test)   # before any solver run
     declared = case.effects.to_dict()
-    unknown = [n for n in (candidates or []) if n not in EFFECTS_CATALOG]
+    kinds = [n for n in EFFECTS_CATALOG if EFFECTS_CATALOG[n].applies_to(sim.test)]
+    unknown = [n for n in (candidates or []) if n not in kinds]
     if unknown:
-        raise CaseError("candidates", f"expected effects among {', '.join(EFFECTS_CATALOG)}, got {', '.join(unknown)}")
-    effects = [EFFECTS_CATALOG[n] for n in (candidates or EFFECTS_CATALOG) if n not in declared]
+        raise CaseError("candidates", f"expected effects of the {experiment(sim.test).description} among "
+                                      f"{', '.join(kinds)}, got {', '.join(unknown)}")
+    effects = [EFFECTS_CATALOG[n] for n in (candidates or kinds) if n not in declared]
     # A physical candidate the solver cannot run (at the far end of its search) is left out, with the reason.
     skipped = {}
     for e in effects:
@@ -334,9 +343,10 @@ class _State:
         why = next((b for b in bare if isinstance(b, str)), None)
         if why is not None:
             raise CaseError("case", f"the model's own run failed: {why}")
-        recorded = [measured_curve(*b, declared, case.test.speed_m_s) for b in bare]
+        speed = tool(case, sim.test).speed_m_s
+        recorded = [measured_curve(*b, declared, speed) for b in bare]
         self.target = make_target(measured, case, min(r[0][-1] for r in recorded), force_sd_N, time_sd_s, blocks,
-                                  model_window=smoothing_window(bare[0][0] * case.test.speed_m_s))
+                                  model_window=smoothing_window(bare[0][0] * speed), test=sim.test)
         self.fitter = _Fitter(sim, case, self.declared, self.target, bare, recalibrate_on, n)
 
     def model(self):

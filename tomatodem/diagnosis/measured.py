@@ -1,7 +1,8 @@
 """Measured data the diagnosis accepts (docs/diagnosis.md):
 
-- a *curve*: CSV with ``force_N`` and either ``time_s`` or ``displacement_m`` (crosshead travel,
-  turned into time with the case's test speed);
+- a *curve*: CSV with a force column, ``force_N`` or ``load_N`` (a testing machine's export, as
+  the brace-root files), and an axis, ``time_s`` or else the crosshead travel ``displacement_m``
+  or ``extension_mm`` (turned into time with the case's tool speed);
 - *peaks*: CSV with ``peak`` (``first``, ``second``), ``force_N`` and ``time_s`` -- what the paper
   publishes (Fig. 9). The second peak is the curve's largest (the paper's 28.9 N).
 
@@ -22,8 +23,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from ..errors import CaseError
+from ..experiments import experiment, tool
 
 # Peak rows of a peaks file and the curve features they are compared with.
 PEAK_FEATURES = {
@@ -121,18 +124,26 @@ def _require(table: Table, names, what: str) -> None:
                                               f"(columns are {shown})")
 
 
+# A curve's columns: its force, and its axis (the first present of these); travel in metres per unit.
+FORCE_COLUMNS = ("force_N", "load_N")
+AXES = {"time_s": None, "displacement_m": 1.0, "extension_mm": 1e-3}
+
+
 def curve_from_csv(table: Table, speed_m_s: float) -> Measured:
-    if "force_N" not in table.header:
+    forces = [c for c in FORCE_COLUMNS if c in table.header]
+    if not forces:
         _require(table, ["force_N"], "a curve")
-    if "time_s" in table.header:
-        t = table.numbers("time_s", 0.0, TIME_LIMIT_S, "s")
-        axis = "time_s"
-    elif "displacement_m" in table.header:
-        t = table.numbers("displacement_m", 0.0, DISPLACEMENT_LIMIT_M, "m") / speed_m_s
-        axis = "displacement_m"
+    if len(forces) > 1:
+        raise CaseError(_field(table.source), f"has both {' and '.join(forces)}; expected one force column")
+    axis = next((a for a in AXES if a in table.header), None)
+    if axis is None:
+        raise CaseError(_field(table.source), "a curve needs a time_s, displacement_m or extension_mm column")
+    if AXES[axis] is None:
+        t = table.numbers(axis, 0.0, TIME_LIMIT_S, "s")
     else:
-        raise CaseError(_field(table.source), "a curve needs a time_s or displacement_m column")
-    f = table.numbers("force_N", -FORCE_LIMIT_N, FORCE_LIMIT_N, "N")
+        metres = AXES[axis]
+        t = table.numbers(axis, 0.0, DISPLACEMENT_LIMIT_M / metres, axis.rsplit("_", 1)[1]) * metres / speed_m_s
+    f = table.numbers(forces[0], -FORCE_LIMIT_N, FORCE_LIMIT_N, "N")
     if t.size < MIN_SAMPLES:
         raise CaseError(_field(table.source), f"{t.size} samples; expected at least {MIN_SAMPLES}")
     back = np.flatnonzero(np.diff(t) <= 0)
@@ -192,24 +203,41 @@ def peaks_from_table(df, source: str = "") -> Measured:
     return peaks_from_csv(Table(t.header, t.rows, source))
 
 
-def stroke_end_s(case) -> float:
-    """The model's last time: the blade's stroke at the test speed from t = 0."""
-    return case.test.stroke_m / case.test.speed_m_s
+def stroke_end_s(case, test: str = "blade_shear") -> float:
+    """The model's last recorded time: the tool's stroke at the test speed, from where the
+    test's recorder reads zero (the blade's start; a bending nose's contact)."""
+    section = tool(case, test)
+    return (section.stroke_m - experiment(test).recorder_zero_m(case)) / section.speed_m_s
 
 
-def check_window(measured: Measured, case) -> None:
+def check_window(measured: Measured, case, test: str = "blade_shear") -> None:
     """The data lie where the case's stroke can be compared with them: enough curve samples
     within it, both peaks inside it. Checked before any solver runs (the diagnosis compares
     the model's recorded curve up to its end, which measurement effects may move a little)."""
-    end = stroke_end_s(case)
-    allowed = f"t in [0, {end:.4g}] s (test.stroke_m / test.speed_m_s of the case)"
+    end = stroke_end_s(case, test)
+    s = experiment(test).tool_section
+    stroke = f"{s}.stroke_m" if experiment(test).recorder_zero_m(case) == 0 else f"({s}.stroke_m - {s}.initial_gap_m)"
+    allowed = f"t in [0, {end:.4g}] s ({stroke} / {s}.speed_m_s of the case)"
+    kind = experiment(test)
     if measured.kind == "curve":
-        inside = int(np.sum(measured.time_s <= end))
-        if inside < MIN_IN_STROKE:
+        inside = measured.time_s <= end
+        if int(inside.sum()) < MIN_IN_STROKE:
             raise CaseError(_field(measured.source, "time_s"),
-                            f"only {inside} samples within the case's stroke; expected at least {MIN_IN_STROKE} "
+                            f"only {int(inside.sum())} samples within the case's stroke; expected at least {MIN_IN_STROKE} "
                             f"with {allowed}")
+        t = measured.time_s[inside]
+        table = pd.DataFrame({"time_s": t, "displacement_m": t * tool(case, test).speed_m_s,
+                              "force_N": measured.force_N[inside]})
+        try:
+            kind.curve_features(table)
+        except ValueError as exc:   # a bending curve without a slope band to read
+            raise CaseError(_field(measured.source), f"no {kind.description} features within the case's stroke "
+                                                     f"({allowed}): {exc}") from None
         return
+    if not set(PEAK_FEATURES["first"] + PEAK_FEATURES["second"]) <= set(kind.compared):
+        raise CaseError(_field(measured.source, "peak"), f"peaks (first, second) are the blade shear's features; a "
+                                                         f"{kind.description} is diagnosed on its curve (time_s or "
+                                                         "extension_mm, and load_N)")
     for name, (_, time) in PEAK_FEATURES.items():
         if measured.peaks[time] > end:
             raise CaseError(_field(measured.source, "time_s"), f"the {name} peak at {measured.peaks[time]:g} s lies "

@@ -14,14 +14,19 @@ from pathlib import Path
 
 from ..cut_pictures import cut_pictures
 from ..effects import physical_only
+from ..experiments import experiment
 from ..simulate import simulate
 
 # About one frame per 0.1 s of the quick test: the nearest frame is at most 0.05 s from a peak.
 FRAMES = 60
+# The peaks drawn, (title, feature of their time): a test without them (bending) gets no pictures.
+PEAKS = (("first peak", "first_peak_time_s"), ("largest force", "max_force_time_s"))
 
 
 def before_after(case, diagnosed_case, store, solver: str, out: Path, jobs: int | None = None,
-                 progress: bool = False) -> dict:
+                 progress: bool = False, test: str = "blade_shear") -> dict | None:
+    if not {key for _, key in PEAKS} <= set(experiment(test).compared):
+        return None   # no framed runs: the section under the blade at its peaks is the shear's picture
     models = {"before": case} if diagnosed_case is None else {"before": case, "after": diagnosed_case}
     framed = {k: physical_only(c).with_values({"output.frames": FRAMES}) for k, c in models.items()}
     outcomes = simulate(list(framed.values()), solver, store=store, labels=[{"command": "diagnose", "frames": k}
@@ -34,8 +39,7 @@ def before_after(case, diagnosed_case, store, solver: str, out: Path, jobs: int 
             pictures[name] = {"failed": outcome.reason}
             continue
         f = outcome.features
-        peaks = [(label, f.get(key)) for label, key in (("first peak", "first_peak_time_s"),
-                                                         ("largest force", "max_force_time_s"))]
+        peaks = [(label, f.get(key)) for label, key in PEAKS]
         peaks = [(label, t) for label, t in peaks if isinstance(t, (int, float)) and math.isfinite(t)]
         if not peaks:
             pictures[name] = {"failed": "the curve has no peak to draw"}

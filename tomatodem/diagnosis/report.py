@@ -12,8 +12,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..effects import EFFECTS_CATALOG, MEASUREMENT, PHYSICAL, sample  # noqa: E402
+from ..experiments import experiment  # noqa: E402
 from . import stats  # noqa: E402
-from .targets import COMPARED_FEATURES, CONSISTENT_QUANTILE  # noqa: E402
+from .targets import CONSISTENT_QUANTILE  # noqa: E402
 
 RECALIBRATION = {
     MEASUREMENT: "its parameter refitted on all the data. The calibrated bond parameters stay: a "
@@ -39,7 +40,7 @@ def recalibration_summary(d) -> dict | None:
 
 
 def feature_errors(target, before, after) -> list[dict]:
-    names = [n for n in COMPARED_FEATURES if n in target.measured_features]
+    names = [n for n in target.compared if n in target.measured_features]
     fb, fa = target.features(before), target.features(after)
     rows = []
     for n in names:
@@ -146,7 +147,7 @@ def plot_curves(d, path: Path) -> None:
     if d.recalibration is not None and d.recalibration.scale != 1.0:
         adopted = "" if d.recalibration.adopted else " (not adopted)"
         ax.plot(*d.recalibration.curve, lw=1.0, label=f"model + {d.winner.name}, recalibrated{adopted}")
-    _finish(fig, ax, path, "blade force (N)")
+    _finish(fig, ax, path, f"{experiment(t.test).tool_name} force (N)")
 
 
 def plot_residual(d, path: Path) -> None:

@@ -24,20 +24,27 @@ import pandas as pd
 
 from ..effects import sample
 from ..errors import CaseError
-from ..features import features
+from ..experiments import experiment
 from . import stats
 from .measured import PEAK_FEATURES, Measured
 
-COMPARED_FEATURES = ("first_peak_force_N", "first_peak_time_s", "max_force_N", "max_force_time_s",
-                     "initial_slope_N_m", "work_J")
 
-
-def curve_features(time_s, force_N, speed_m_s: float, window: int | None = None) -> dict:
-    """Features of a recorded curve; crosshead travel = time x test speed. ``window``: the peak
-    finder's smoothing in samples, if not its 0.1 mm of this curve's own travel (``features``)."""
+def curve_features(time_s, force_N, speed_m_s: float, window: int | None = None, test: str = "blade_shear") -> dict:
+    """Features of a recorded curve of ``test``; crosshead travel = time x test speed. ``window``:
+    the shear's peak finder's smoothing in samples, if not its 0.1 mm of this curve's own travel
+    (``features``)."""
     t = np.asarray(time_s, float)
     table = pd.DataFrame({"time_s": t, "displacement_m": t * speed_m_s, "force_N": np.asarray(force_N, float)})
-    return features(table, window=window)
+    return experiment(test).curve_features(table, window)
+
+
+def member_features(time_s, force_N, speed_m_s: float, test: str) -> dict:
+    """A model curve's features, NaN where its curve has none to read (a bending curve that never
+    rises through its slope band: ``bending_features`` says why; the mean over packings is NaN)."""
+    try:
+        return curve_features(time_s, force_N, speed_m_s, test=test)
+    except ValueError:
+        return dict.fromkeys(experiment(test).compared, float("nan"))
 
 
 # The data lie within the model when their chi-square, counted with n_eff samples, is below its
@@ -95,8 +102,10 @@ def residual_shape(time_s, residual, sd, mean_curve) -> dict:
 class CurveTarget:
     kind = "curve"
 
-    def __init__(self, measured: Measured, window_end_s: float, speed_m_s: float, blocks: int = 10):
-        self.speed = speed_m_s
+    def __init__(self, measured: Measured, window_end_s: float, speed_m_s: float, blocks: int = 10,
+                 test: str = "blade_shear"):
+        self.speed, self.test = speed_m_s, test
+        self.compared = experiment(test).compared
         inside = measured.time_s <= window_end_s
         self.time_s = measured.time_s[inside]
         self.force_N = measured.force_N[inside]
@@ -107,7 +116,11 @@ class CurveTarget:
         fit = stats.interleaved_blocks(self.time_s.size, blocks)
         self.parts = {"fit": fit, "held_out": ~fit, "all": np.ones_like(fit)}
         self.noise_sd_N = stats.noise_sd(self.force_N)
-        self.measured_features = curve_features(self.time_s, self.force_N, speed_m_s)
+        try:
+            self.measured_features = curve_features(self.time_s, self.force_N, speed_m_s, test=test)
+        except ValueError as exc:   # within a window that measurement effects shortened below check_window's
+            raise CaseError(f"measured {measured.source}".strip(), f"no {experiment(test).description} features within "
+                                                                   f"the simulated stroke (t <= {window_end_s:.4g} s): {exc}") from None
 
     def predict(self, time_s, force_N) -> np.ndarray:
         return sample(time_s, force_N, self.time_s)
@@ -161,7 +174,7 @@ class CurveTarget:
 
     def features(self, p: Prediction) -> dict:
         """The features of each packing's curve, averaged."""
-        rows = [curve_features(self.time_s, m, self.speed) for m in p.members]
+        rows = [member_features(self.time_s, m, self.speed, self.test) for m in p.members]
         return {k: float(np.nanmean([r[k] for r in rows])) if all(np.isfinite(r[k]) for r in rows) else float("nan")
                 for k in rows[0]}
 
@@ -201,6 +214,8 @@ class CurveTarget:
 
 class PeaksTarget:
     kind = "peaks"
+    test = "blade_shear"    # the paper's Fig. 9 peaks: the blade shear's features
+    compared = tuple(n for pair in PEAK_FEATURES.values() for n in pair)
 
     def __init__(self, measured: Measured, speed_m_s: float, force_sd_N: float, time_sd_s: float,
                  model_window: int | None = None):

@@ -26,6 +26,15 @@ from ..errors import CaseError
 MEASUREMENT = "measurement"
 PHYSICAL = "physical"
 
+# Test kinds by name (tomatodem.experiments, which this low layer does not import). A measurement
+# effect of the testing machine belongs to every test; the blade's, the pith's and the trigger's
+# clock to the shear alone (a bending machine's recorder is read on its extension: deflection_offset).
+# The physical effects are the shear's so far: on a bending specimen each costs a grid of runs
+# per packing, and the recalibration's responses are the shear's peaks (docs/diagnosis.md).
+SHEAR = ("blade_shear",)
+BENDING = ("three_point_bending",)
+BOTH = SHEAR + BENDING
+
 
 @dataclass(frozen=True)
 class Effect:
@@ -38,6 +47,10 @@ class Effect:
     maps_onto: str | None = None  # the case field a physical effect sets, if it is one field
     log_search: bool = False    # search ``fit`` on a log scale (stiffnesses, ratios)
     typical: Typical | None = None  # the range a real test's value lies in, and what a value outside means
+    tests: tuple = SHEAR        # the test kinds (tomatodem.experiments) it is a candidate of
+
+    def applies_to(self, test: str) -> bool:
+        return test in self.tests
 
 
 @dataclass(frozen=True)
@@ -79,7 +92,8 @@ EFFECTS_CATALOG: dict[str, Effect] = {e.name: e for e in (
                         "of at least 1.5e5 N/m",
                         below="far softer than a testing machine: it stands for deformation of the specimen before "
                               "failure that the model lacks (crushing under the blade, a soft support), not for the machine",
-                        above="stiffer than any load train: the delay it fits is within round-off of none")),
+                        above="stiffer than any load train: the delay it fits is within round-off of none"),
+        tests=BOTH),
     Effect(
         "trigger_offset", MEASUREMENT,
         {"offset_s": Num(-100.0, 100.0, "s", "recorded time minus model time (recording started early: > 0)")},
@@ -102,7 +116,8 @@ EFFECTS_CATALOG: dict[str, Effect] = {e.name: e for e in (
                         below="a force level the model has too much of over the whole curve: likelier a "
                               "calibration that is too strong than a tare error",
                         above="a force level the model lacks over the whole curve (a sustained friction, a "
-                              "stronger tissue): likelier physical than a tare error")),
+                              "stronger tissue): likelier physical than a tare error"),
+        tests=BOTH),
     Effect(
         "load_cell_filter", MEASUREMENT,
         {"time_constant_s": Num(0.0, 100.0, "s", "first-order low-pass of the load cell's conditioner (1 / (2 pi f_c))")},
@@ -113,7 +128,22 @@ EFFECTS_CATALOG: dict[str, Effect] = {e.name: e for e in (
                         "a quasi-static test records at 10-1000 Hz",
                         below="no smoothing the recorder could show",
                         above="smoother than a load cell's filter: likelier a failure that spreads more gradually "
-                              "through the tissue than the model's (progressive damage the model lacks)")),
+                              "through the tissue than the model's (progressive damage the model lacks)"),
+        tests=BOTH),
+    Effect(
+        "deflection_offset", MEASUREMENT,
+        {"offset_m": Num(-0.1, 0.1, "m", "the tool's travel past its first contact at which the recorder's travel "
+                                         "reads zero (a test started at a preload: > 0)")},
+        fit="offset_m", search=(-0.5e-3, 1.0e-3), tests=BENDING,
+        signature="every sample is read d0 earlier in deflection: the curve starts at the load the model carries at "
+                  "d0 (a preload), its toe line meets zero load d0 before the first sample, the maximum comes d0 "
+                  "earlier at the same load",
+        typical=Typical(0.0, 3e-4, "m", "bending files start at a preload: 0.2-0.9 N at the first sample of the "
+                        "maize brace-root curves, whose toe lines reach zero load 0.05-0.23 mm before it",
+                        below="the recorder zeroed before the nose met the specimen: likelier a thinner section "
+                              "than the case's, or a gap the case does not have",
+                        above="a longer toe than a preload makes: likelier seating on the supports or crushing "
+                              "under the nose that the model lacks")),
     Effect(
         "bond_damping", PHYSICAL,
         {"damping_ratio": Num(0.0, 1.0, "", "viscous bond damping as a fraction of critical")},
@@ -217,7 +247,8 @@ def measured_curve(time_s, force_N, effects: dict, speed_m_s: float) -> tuple[np
     """(time_s, force_N) a recorder would see of a simulated curve, with the measurement effects
     in ``effects`` ({name: {parameter: value}}) applied in the order of the measuring chain:
     compliance on the blade's travel (from the true force), the load cell's filter on the force
-    over the recorded time, its zero offset added, then the trigger offset on the clock."""
+    over the recorded time, its zero offset added, then the trigger offset on the clock and the
+    deflection offset on the recorded travel (x - d0, i.e. t - d0 / v)."""
     t = np.asarray(time_s, float)
     f = np.asarray(force_N, float)
     if "compliance" in effects:
@@ -228,6 +259,8 @@ def measured_curve(time_s, force_N, effects: dict, speed_m_s: float) -> tuple[np
         f = f + effects["zero_offset"]["force_N"]
     if "trigger_offset" in effects:
         t = offset_times(t, effects["trigger_offset"]["offset_s"])
+    if "deflection_offset" in effects:
+        t = offset_times(t, -effects["deflection_offset"]["offset_m"] / speed_m_s)
     return t, f
 
 
@@ -320,6 +353,6 @@ def physical_only(case):
     return case if kept == effects else case.with_section("effects", kept)
 
 
-__all__ = ["EFFECTS", "EFFECTS_CATALOG", "Effect", "Typical", "MEASUREMENT", "PHYSICAL", "apply_physical", "axial_factor",
+__all__ = ["BENDING", "BOTH", "EFFECTS", "EFFECTS_CATALOG", "SHEAR", "Effect", "Typical", "MEASUREMENT", "PHYSICAL", "apply_physical", "axial_factor",
            "compliance_times", "effect", "hollow", "anisotropic", "low_pass", "measured_curve", "offset_times",
            "physical_only", "sample", "with_effects"]

@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import math
 
-from ..features import features as curve_features
+from ..features import features as peak_features
 from ..rig import build_rig
 from . import Experiment
+
+COMPARED = ("first_peak_force_N", "first_peak_time_s", "max_force_N", "max_force_time_s", "initial_slope_N_m", "work_J")
 
 
 def blowup_limits(case) -> dict[str, float]:
@@ -22,8 +24,19 @@ def blowup_limits(case) -> dict[str, float]:
     return {"force_N": 100 * strongest * area, "kinetic_energy_J": 0.5 * mass * speed**2}
 
 
+def curve_features(table, window: int | None = None) -> dict:
+    return peak_features(table, window=window)
+
+
 def features(history) -> dict:
     return curve_features(history.table)
 
 
-KIND = Experiment("blade_shear", "blade shear test", features, blowup_limits, build_rig)
+
+def recorder_zero_m(case) -> float:
+    """The paper's texture analyser records from the blade's start, its approach included."""
+    return 0.0
+
+
+KIND = Experiment("blade_shear", "blade shear test", features, blowup_limits, build_rig, curve_features, COMPARED,
+                  "test", recorder_zero_m, "blade")

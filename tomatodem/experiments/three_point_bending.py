@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from ..bending_features import bending_features
+from ..bending_features import BENDING_FEATURE_UNITS, bending_features
 from ..bending_rig import build_bending_rig
 from . import Experiment
 
@@ -25,9 +25,22 @@ def blowup_limits(case) -> dict[str, float]:
     return {"force_N": 100 * breaking, "kinetic_energy_J": 0.5 * mass * speed**2}
 
 
-def features(history) -> dict:
-    table = history.table
+def curve_features(table, window: int | None = None) -> dict:
+    """The bending features of a curve; ``window`` (the shear's peak smoothing) does not apply."""
     return bending_features(table["displacement_m"].to_numpy(float), table["force_N"].to_numpy(float))
 
 
-KIND = Experiment("three_point_bending", "three-point bending test", features, blowup_limits, build_bending_rig)
+def features(history) -> dict:
+    return curve_features(history.table)
+
+
+
+def recorder_zero_m(case) -> float:
+    """A testing machine's extension is zeroed with the nose on the specimen (the brace-root files
+    start at a preload, the nose already pressing): the model's deflection counts from the end
+    of its nose's approach, ``bending.initial_gap_m``."""
+    return case.bending.initial_gap_m
+
+
+KIND = Experiment("three_point_bending", "three-point bending test", features, blowup_limits, build_bending_rig,
+                  curve_features, tuple(BENDING_FEATURE_UNITS), "bending", recorder_zero_m, "nose")

@@ -30,7 +30,8 @@ def _positive(field, value):
 @click.command()
 @click.option("--case", "case_name", required=True, help="The calibrated case (built-in name or TOML file).")
 @click.option("--measured", "measured_path", required=True, type=click.Path(dir_okay=False, path_type=Path),
-              help="Curve CSV (time_s or displacement_m, force_N) or peaks CSV (peak, force_N, time_s).")
+              help="Curve CSV (time_s, displacement_m or extension_mm; force_N or load_N) or peaks CSV "
+                   "(peak, force_N, time_s).")
 @click.option("--solver", type=click.Choice(SOLVERS), default="liggghts", show_default=True)
 @click.option("--test", type=click.Choice(list(KINDS)), default="blade_shear", show_default=True,
               help="The test the measured data come from.")

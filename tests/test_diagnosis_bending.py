@@ -8,10 +8,11 @@ PACKINGS packings (meta.seed 1 ..); the data are packing 101's curve, read as th
 records it, with measurement noise. Two ways a machine shows a preload, each with its value
 computed here independently of the diagnosis:
 
-- a load offset: the load cell reads F0 more on every sample (``zero_offset`` = F0);
+- a load offset: the load cell reads F0 more on every sample (``zero_offset`` = F0, within 20 %);
 - a test started at the preload P0: the file begins at the sample where packing 101's own load
   first reaches P0, its extension zeroed there (``deflection_offset`` = that sample's
-  deflection from the nose's contact, read off the model curve).
+  deflection from the nose's contact, read off the model curve, within the packings' scatter of
+  the contact point).
 """
 
 from pathlib import Path
@@ -37,13 +38,20 @@ TABLE = ("Row,Plant,WR_number,Root,WR,ao,bo,ai2,bi2,UL\n"
          "1,1,1,1,MWR,1.4,1.4,0.4,0.4,1.0\n")
 ROOT_ID = "1-P1-W1-1-MWR"
 NOISE_FRACTION = 0.01      # of the curve's maximum load
+# The preload, of the data curve's maximum load: the brace-root files start at 3-10 % of theirs.
+# (At 25 % a packing's curve, started there, can leave no samples in the slope band above it.)
+PRELOAD_FRACTION = 0.1
+# A packing's contact point differs from another's by up to 0.08 mm on this root (the seating of
+# its particles; measured on packings 1-4): the ensemble's offset is known to about half that.
+CONTACT_SCATTER_M = 0.05e-3
 
 
 @pytest.fixture(scope="module")
 def bench(tmp_path_factory):
     root = tmp_path_factory.mktemp("bending")
     case = root / "tiny-root.toml"
-    case.write_text(load_case(BEAM).with_values({"bending.stroke_m": 0.5e-3}).to_toml())
+    # 0.02 s a sample (1.2 um of travel): the beam's own 2 ms would make the fits ten times slower
+    case.write_text(load_case(BEAM).with_values({"bending.stroke_m": 0.5e-3, "fidelity.output_interval_s": 0.02}).to_toml())
     table = root / "roots.csv"
     table.write_text(TABLE)
     return {"root": root, "store": root / "store", "case": case, "table": table}
@@ -82,7 +90,7 @@ def diagnose(bench, measured, name):
 @needs_liggghts
 def test_a_load_offset_added_to_a_model_curve_is_found_with_its_value(bench):
     t, clean, noisy, speed = data_curve(bench)
-    preload = 0.25 * float(clean.max())
+    preload = PRELOAD_FRACTION * float(clean.max())
     s = diagnose(bench, write_source_csv(bench["root"] / "load-offset.csv", t, noisy + preload, speed), "load")
     assert s["winner"]["effect"] == "zero_offset", s["verdict"]
     assert s["effects"]["zero_offset"]["force_N"] == pytest.approx(preload, rel=0.2)
@@ -97,13 +105,13 @@ def test_a_load_offset_added_to_a_model_curve_is_found_with_its_value(bench):
 @needs_liggghts
 def test_a_test_started_at_a_preload_is_found_as_a_deflection_offset(bench):
     t, clean, noisy, speed = data_curve(bench)
-    preload = 0.25 * float(clean.max())
+    preload = PRELOAD_FRACTION * float(clean.max())
     first = int(np.argmax(clean >= preload))      # where the machine would have started recording
     offset_m = float(t[first] * speed)            # the nose's travel past contact there
     assert offset_m > 0.02e-3                     # a real toe, several samples long
     s = diagnose(bench, write_source_csv(bench["root"] / "started.csv", t[first:], noisy[first:], speed), "started")
     assert s["winner"]["effect"] == "deflection_offset", s["verdict"]
-    assert s["effects"]["deflection_offset"]["offset_m"] == pytest.approx(offset_m, rel=0.3)
+    assert s["effects"]["deflection_offset"]["offset_m"] == pytest.approx(offset_m, abs=CONTACT_SCATTER_M)
     assert "zero_offset" not in s["effects"], s["verdict"]
     assert s["headline_error_after"] < 0.5 * s["headline_error_before"]
 

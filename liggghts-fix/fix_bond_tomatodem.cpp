@@ -22,6 +22,8 @@
 //   With `separation F` (F > 0) a bond also breaks when the centre distance exceeds
 //   F (r_a + r_b): EDEM keeps a bond only while the two contact spheres (radius F r)
 //   overlap, and its contact - with the bond on it - ends when they part.
+//   `separation/type T F` (repeatable) gives bond type T its own factor: a larger break
+//   stretch for one layer pair (EDEM's contact radius per particle type), the others keep F.
 // * `contact off`: an intact bonded pair feels its bond only. The granular pair style has no
 //   per-pair switch, so after every neighbour-list build the fix deletes intact bonded pairs
 //   from the pair style's list (pre_force: after the build, before the pair forces), and
@@ -330,6 +332,7 @@ FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
       separation_(0.0), contact_(true), middle_(false), breaklog_(NULL), frame_every_(0), nbonds_(0), periodic_(false), verified_at_build_(-1),
       excluded_at_build_(-1) {
   for (int t = 0; t < MAX_TYPES; t++) nbroken_type_[t] = 0;
+  for (int t = 0; t < MAX_TYPES; t++) separation_type_[t] = -1.0;
 
   if (comm->nprocs > 1)
     error->all(FLERR, "fix tomatodem/bond runs on one MPI process only (bond state is a "
@@ -354,6 +357,15 @@ FixBondTomatodem::FixBondTomatodem(LAMMPS *lmp, int narg, char **arg)
     } else if (std::strcmp(key, "separation") == 0) {
       if (!parse_double(val, separation_) || separation_ < 0.0)
         error->all(FLERR, "fix tomatodem/bond: separation must be a finite factor >= 0 (0: off)");
+    } else if (std::strcmp(key, "separation/type") == 0) {
+      // Two values: the type, then its factor.
+      long type;
+      double factor;
+      if (iarg + 2 >= narg || !parse_positive_int(val, type) || type > MAX_TYPES ||
+          !parse_double(std::string(arg[iarg + 2]), factor) || factor < 0.0)
+        error->all(FLERR, "fix tomatodem/bond: separation/type needs a bond type (1..8) and a finite factor >= 0 (0: off)");
+      separation_type_[type - 1] = factor;
+      iarg++;
     } else if (std::strcmp(key, "contact") == 0) {
       if (val == "on") contact_ = true;
       else if (val == "off") contact_ = false;
@@ -573,7 +585,8 @@ void FixBondTomatodem::place_bonds() {
       Params p = from_file[g.param[l]];
       const double rsum = radius[i] + radius[j];
       p.point_a = middle_ ? 0.5 * (radius[i] - radius[j]) : radius[i] / rsum;
-      p.gap_max = separation_ > 0.0 ? separation_ * rsum : HUGE_VAL;
+      const double factor = separation_type_[p.type - 1] >= 0.0 ? separation_type_[p.type - 1] : separation_;
+      p.gap_max = factor > 0.0 ? factor * rsum : HUGE_VAL;
       params_.push_back(p);
     }
     g.param[l] = slot.first->second;

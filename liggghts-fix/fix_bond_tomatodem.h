@@ -2,7 +2,7 @@
 
 Deck syntax:
   fix ID all tomatodem/bond file BONDFILE [criterion stress|force] [damping BETA]
-                                          [separation F] [contact on|off] [point split|middle]
+                                          [separation F] [separation/type T F ...] [contact on|off] [point split|middle]
                                           [breaklog CSVFILE] [frames EVERY PATTERN]
 
 Needs `atom_style sphere`, `atom_modify map array`, `communicate single vel yes`, one MPI
@@ -161,6 +161,7 @@ class FixBondTomatodem : public Fix {
   Criterion criterion_;
   double damping_;
   double separation_;  // break when distance > separation_ (r_a + r_b); 0: never
+  double separation_type_[MAX_TYPES];  // `separation/type`: a type's own factor; < 0: separation_
   bool contact_;       // bonded pairs also in the pair style's contact (EDEM); false: bond only
   bool middle_;        // contact point in the middle of the overlap or gap (`point middle`), not split by radius
   FILE *breaklog_;

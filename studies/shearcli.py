@@ -53,7 +53,7 @@ def run_shear(case: Case, store: Path, casedir: Path, full_length: bool = False)
     out = json.loads(done.stdout)
     meta = json.loads((Path(out["run_folder"]) / "tomatodem-run.json").read_text())
     return {**out["features"], "particles": out["particles"], "bonds": out["bonds"],
-            "run_id": out["run_id"], "from_store": out["from_store"],
+            "run_id": out["run_id"], "run_folder": out["run_folder"], "from_store": out["from_store"],
             "cpu_s": meta["cpu_s"], "wall_s": meta["wall_s"], "cli_wall_s": time.monotonic() - start}
 
 

@@ -176,6 +176,22 @@ def test_bond_breaks_when_its_contact_spheres_part(solver, spheres, tmp_path):
     assert peak < 0.01 * s.bond.sigma_max_Pa * s.bond.area_m2
 
 
+@pytest.mark.parametrize("own_type", [True, False])
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_a_bond_types_own_separation_factor_sets_its_break_distance(solver, own_type, tmp_path):
+    """``bonds.<type>.separation_factor``: a factor for the bond's own type moves its break to
+    that factor times r1 + r2; one for another type leaves it at the global factor."""
+    pulled = tb.axial(displacement_m=5e-5, steps=2000)
+    other = pulled.bond.bond_type if own_type else pulled.bond.bond_type % 5 + 1
+    s = replace(pulled, output_every=1, separation_factor=1.1, separation_of_type=(other, 1.125))
+    r = run_two_particle(solver, s, tmp_path)
+    distance = np.linalg.norm(r.position_m[:, 1] - r.position_m[:, 0], axis=1)
+    limit = (1.125 if own_type else 1.1) * sum(s.radii_m)
+    assert s.parting_factor * sum(s.radii_m) == limit
+    assert distance[r.bonds_intact == 1].max() <= limit < distance[r.bonds_intact == 0].min()
+    assert distance.max() > 1.125 * sum(s.radii_m)   # the pull goes past both limits
+
+
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_free_pair_conserves_momentum_and_energy(solver, tmp_path):
     s = tb.free_pair()

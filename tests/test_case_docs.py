@@ -3,7 +3,7 @@
 from pathlib import Path
 
 from tomatodem.case.factors import ALL_FACTORS
-from tomatodem.case.schema import BOND_TYPE_FIELDS, LAYER_FIELDS, OPTIONAL_SCHEMA, SCHEMA
+from tomatodem.case.schema import BOND_TYPE_FIELDS, BOND_TYPE_OPTIONAL_FIELDS, LAYER_FIELDS, OPTIONAL_SCHEMA, SCHEMA
 
 DOC = (Path(__file__).resolve().parent.parent / "docs" / "case.md").read_text()
 
@@ -18,7 +18,7 @@ def _fields(prefix, spec):
 
 def test_every_schema_field_is_documented():
     fields = list(_fields("", {**SCHEMA, **OPTIONAL_SCHEMA})) + list(_fields("layers.<layer>.", LAYER_FIELDS)) \
-        + list(_fields("bonds.<type>.", BOND_TYPE_FIELDS))
+        + list(_fields("bonds.<type>.", {**BOND_TYPE_FIELDS, **BOND_TYPE_OPTIONAL_FIELDS}))
     missing = [f for f in fields if f"`{f}`" not in DOC]
     assert not missing, missing
 

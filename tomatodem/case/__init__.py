@@ -14,7 +14,7 @@ import tomllib
 from pathlib import Path
 
 from ..errors import CaseError
-from .schema import MODEL_LAYERS
+from .schema import BOND_TYPE_OPTIONAL_FIELDS, MODEL_LAYERS
 from .validate import bond_type_names, validate
 
 BUILTIN_DIR = Path(__file__).resolve().parent.parent / "cases"
@@ -90,9 +90,10 @@ class Case(View):
         """A new case with dotted fields replaced; the result is validated as a whole."""
         doc = self.to_dict()
         for field, value in values.items():
-            self.get(field)  # refuse paths that do not exist rather than creating them
-            node = doc
             *parents, last = field.split(".")
+            if not _optional_bond_field(self, field):
+                self.get(field)  # refuse paths that do not exist rather than creating them
+            node = doc
             for part in parents:
                 node = node[part]
             node[last] = value
@@ -113,6 +114,13 @@ class Case(View):
 
     def to_toml(self) -> str:
         return dump_toml(_strip_derived(self.to_dict()))
+
+
+def _optional_bond_field(case: Case, field: str) -> bool:
+    """``bonds.<type>.<optional field>`` of one of the case's bond types: settable when absent."""
+    parts = field.split(".")
+    return (len(parts) == 3 and parts[0] == "bonds" and parts[1] in case.bond_type_names
+            and parts[2] in BOND_TYPE_OPTIONAL_FIELDS)
 
 
 def _strip_derived(doc: dict) -> dict:

@@ -41,6 +41,14 @@ BOND_TYPE_FIELDS = {
     "sigma_max_Pa": Num(0.0, 1e13, "Pa", "critical normal (tensile) stress", lo_open=True),
     "tau_max_Pa": Num(0.0, 1e13, "Pa", "critical shear stress", lo_open=True),
 }
+# Optional per bond type: absent, the type takes the [bonds] value (and the case's canonical form,
+# its digest and its decks are those of a case without the field).
+BOND_TYPE_OPTIONAL_FIELDS = {
+    "separation_factor": Num(1.0, 3.0, "", "this bond type breaks when its centre distance exceeds factor x (r_a + "
+                             "r_b) instead of bonds.contact_radius_factor x (r_a + r_b): a larger break stretch for "
+                             "one layer pair, bonds still formed within contact_radius_factor; at least "
+                             "contact_radius_factor, and only with break_on_separation"),
+}
 
 # Sections with fixed fields. `layers`, the bond types inside `bonds` and `effects` are
 # tables keyed by name and are checked by the validator against the model.
@@ -146,7 +154,7 @@ def rule_at(field: str):
     layer's fields are the same for every type and layer)."""
     parts = field.split(".")
     if len(parts) == 3 and parts[0] == "bonds":
-        spec = BOND_TYPE_FIELDS
+        spec = {**BOND_TYPE_FIELDS, **BOND_TYPE_OPTIONAL_FIELDS}
     elif len(parts) == 3 and parts[0] == "layers":
         spec = LAYER_FIELDS
     else:

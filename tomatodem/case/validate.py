@@ -9,7 +9,7 @@ from __future__ import annotations
 from ..effects import EFFECTS
 from ..errors import CaseError, shown
 from ..rig import MIN_ARC_SEGMENT_M, corner_turn_rad
-from .schema import BOND_TYPE_FIELDS, LAYER_FIELDS, LAYER_ORDER, MODEL_LAYERS, OPTIONAL_DEFAULTS, OPTIONAL_SCHEMA, SCHEMA
+from .schema import BOND_TYPE_FIELDS, BOND_TYPE_OPTIONAL_FIELDS, LAYER_FIELDS, LAYER_ORDER, MODEL_LAYERS, OPTIONAL_DEFAULTS, OPTIONAL_SCHEMA, SCHEMA
 
 # Far below the particles (0.375 mm and up) a finer rounding is a sharp edge anyway. (LIGGGHTS
 # aborted on 30 degree edges filleted at 2, 10 and 20 um: their arcs' segments were under 9 um,
@@ -31,12 +31,14 @@ def _table(field: str, value) -> dict:
     return value
 
 
-def _fields(prefix: str, spec: dict, doc: dict, extra: tuple[str, ...] = ()) -> dict:
-    """Check the fixed fields of one table; ``extra`` names sub-tables handled by the caller."""
+def _fields(prefix: str, spec: dict, doc: dict, extra: tuple[str, ...] = (), optional: dict | None = None) -> dict:
+    """Check the fixed fields of one table; ``extra`` names sub-tables handled by the caller,
+    ``optional`` fields that may be left out (and then stay out of the canonical case)."""
     doc = _table(prefix, doc)
+    optional = optional or {}
     for key in doc:
-        if key not in spec and key not in extra:
-            allowed = ", ".join(list(spec) + list(extra))
+        if key not in spec and key not in extra and key not in optional:
+            allowed = ", ".join(list(spec) + list(optional) + list(extra))
             raise CaseError(f"{prefix}.{key}", f"unknown field; allowed here: {allowed}")
     out = {}
     for key, rule in spec.items():
@@ -44,6 +46,9 @@ def _fields(prefix: str, spec: dict, doc: dict, extra: tuple[str, ...] = ()) -> 
         if key not in doc:
             raise CaseError(field, f"missing; expected {_describe(rule)}")
         out[key] = _fields(field, rule, doc[key]) if isinstance(rule, dict) else rule.check(field, doc[key])
+    for key, rule in optional.items():
+        if key in doc:
+            out[key] = rule.check(f"{prefix}.{key}", doc[key])
     return out
 
 
@@ -104,8 +109,22 @@ def _bonds(layer_names: tuple[str, ...], doc) -> dict:
     for t in types:
         if t not in doc:
             raise CaseError(f"bonds.{t}", f"missing; this model's bond types are {', '.join(types)}")
-        out[t] = _fields(f"bonds.{t}", BOND_TYPE_FIELDS, doc[t])
+        out[t] = _fields(f"bonds.{t}", BOND_TYPE_FIELDS, doc[t], optional=BOND_TYPE_OPTIONAL_FIELDS)
+        if "separation_factor" in out[t]:
+            _check_separation_factor(f"bonds.{t}.separation_factor", out[t]["separation_factor"], out)
     return out
+
+
+def _check_separation_factor(field: str, value: float, bonds: dict) -> None:
+    """A bond type's own break distance needs the separation rule on, and may not lie inside the
+    bonding range (a bond formed beyond it would break at the first step)."""
+    if not bonds["break_on_separation"]:
+        raise CaseError(field, "needs bonds.break_on_separation = true (a separation factor no solver would "
+                               "apply is refused, not ignored)")
+    if value < bonds["contact_radius_factor"]:
+        hi = BOND_TYPE_OPTIONAL_FIELDS["separation_factor"].hi
+        raise CaseError(field, f"expected a number in [{bonds['contact_radius_factor']:g}, {hi:g}] (at least "
+                               f"bonds.contact_radius_factor, inside which the bonds form), got {value:g}")
 
 
 def _effects(doc) -> dict:

@@ -4,7 +4,7 @@ import click
 
 from ..case import builtin_names, load_case
 from ..case.factors import ALL_FACTORS
-from ..case.schema import BOND_TYPE_FIELDS, LAYER_FIELDS, OPTIONAL_SCHEMA, SCHEMA
+from ..case.schema import BOND_TYPE_FIELDS, BOND_TYPE_OPTIONAL_FIELDS, LAYER_FIELDS, OPTIONAL_SCHEMA, SCHEMA
 from ..effects import EFFECTS
 from ._output import emit, json_option
 
@@ -58,7 +58,7 @@ def schema(as_json):
     """Every case field with its unit, allowed range and meaning."""
     rows = list(_rows("", {**SCHEMA, **OPTIONAL_SCHEMA}))
     rows += list(_rows("layers.<layer>.", LAYER_FIELDS))
-    rows += list(_rows("bonds.<type>.", BOND_TYPE_FIELDS))
+    rows += list(_rows("bonds.<type>.", {**BOND_TYPE_FIELDS, **BOND_TYPE_OPTIONAL_FIELDS}))
     for name, spec in EFFECTS.items():
         rows += list(_rows(f"effects.{name}.", spec))
     factors = [{"code": f.code, "field": f.field, "label": f.label, "unit": f.unit, "low": f.low, "high": f.high,

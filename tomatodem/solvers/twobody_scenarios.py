@@ -84,6 +84,8 @@ class TwoParticleScenario:
     damping_ratio: float = 0.0
     separation_factor: float = 0.0     # > 0: the bond also breaks once the centre distance
                                        # exceeds this factor times r1 + r2 (contact spheres part)
+    separation_of_type: tuple[int, float] | None = None   # (bond type, factor): that type's own
+                                       # separation factor (LIGGGHTS's `separation/type`)
     driven: RigidMotion | None = None   # None: both particles free
     carried: RigidMotion | None = None  # after `steps`, both particles move rigidly ...
     carried_steps: int = 0              # ... for this many more steps
@@ -99,6 +101,13 @@ class TwoParticleScenario:
             raise ValueError("steps and output_every must be >= 1")
         if (self.carried is None) != (self.carried_steps == 0) or (self.carried and not self.driven):
             raise ValueError("a carried phase needs carried_steps >= 1 and a driven phase before it")
+
+    @property
+    def parting_factor(self) -> float:
+        """The separation factor the scenario's bond breaks at: its type's own, if given."""
+        if self.separation_of_type and self.separation_of_type[0] == self.bond.bond_type:
+            return self.separation_of_type[1]
+        return self.separation_factor
 
     @property
     def radii_m(self) -> tuple[float, float]:

@@ -81,3 +81,14 @@ def bond_parameters(bond_type: np.ndarray, case) -> dict[str, np.ndarray]:
         out[field] = table[bond_type]
     out["radius_m"] = np.full(len(bond_type), float(case.bonds.radius_m))
     return out
+
+
+def separation_factors(case) -> np.ndarray:
+    """Per bond type (``case.bond_type_names`` order), the factor f of the separation rule: a
+    bond breaks once its centre distance exceeds f (r_a + r_b). A type's own
+    ``separation_factor`` if it has one, else ``bonds.contact_radius_factor``; all 0 (never)
+    with ``break_on_separation`` off."""
+    if not case.bonds.break_on_separation:
+        return np.zeros(len(case.bond_type_names))
+    default = float(case.bonds.contact_radius_factor)
+    return np.array([float(case.bonds[t].to_dict().get("separation_factor", default)) for t in case.bond_type_names])

@@ -21,6 +21,7 @@ from ...rig import BOX_MARGIN_M, write_stl
 from ...timestep import time_step
 from ..render import num, num_column, render
 from ...frames import frame_every, write_frame_setup
+from ...specimen.bonds import separation_factors
 from .bondfile import write_bond_file
 
 HISTORY_FILE = "history.txt"
@@ -107,6 +108,14 @@ def container_planes(rig) -> list[tuple[str, float, float]]:
     return [(axis, lo + inset, hi - inset) for axis, lo, hi in zip("xyz", rig.box_lo, rig.box_hi)]
 
 
+
+def separation_overrides(case) -> list[tuple[int, float]]:
+    """(bond type 1.., factor) for the fix's ``separation/type``: only the types whose factor
+    differs from the deck's global ``separation``, so a case without its own separation factors
+    (or with them equal to the contact radius factor) writes the same deck as before they existed."""
+    default = case.bonds.contact_radius_factor if case.bonds.break_on_separation else 0.0
+    return [(t + 1, float(f)) for t, f in enumerate(separation_factors(case)) if f != default]
+
 class LiggghtsTemplate:
     solver = "liggghts"
 
@@ -156,6 +165,7 @@ class LiggghtsTemplate:
             dt=step["dt_s"], blade_velocity=rig.blade_velocity_m_s,
             bonded=bonded, criterion=case.bonds.criterion, damping=case.bonds.damping_ratio,
             separation=case.bonds.contact_radius_factor if case.bonds.break_on_separation else 0.0,
+            separation_types=separation_overrides(case),
             bonded_contact=case.bonds.contact_while_bonded,
             bond_point_middle=case.fidelity.liggghts_bond_point == "middle",
             container=container_planes(rig),

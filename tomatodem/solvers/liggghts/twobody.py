@@ -35,6 +35,7 @@ def write_deck(scenario: TwoParticleScenario, workdir: Path) -> None:
         broken_of_type=3 + b.bond_type,
         damping=scenario.damping_ratio,
         separation=scenario.separation_factor,
+        separation_of_type=scenario.separation_of_type,
         point_middle=scenario.bond_point == "middle",
     )
     (workdir / DECK).write_text(text)

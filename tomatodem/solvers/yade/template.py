@@ -21,6 +21,7 @@ from ...contact_law import FACET_RADIUS_FACTOR, stiffness, youngs_modulus
 from ...experiments import experiment
 from ...rig import convex_pieces
 from ...timestep import time_step
+from ...specimen.bonds import separation_factors
 from ..render import render
 from .bonds import bond_table, write_bond_table
 from .profile import SCRIPT
@@ -96,7 +97,7 @@ class YadeTemplate:
             # Under the linear law an overlapping bonded pair gets the law's own spring.
             contact_kn_N_m=(stiffness(e_stem, mat.poisson_ratio, ra, e_stem, mat.poisson_ratio, rb)[0] if linear
                             else bonded_contact_stiffness(ra, rb, e_stem, mat.poisson_ratio)),
-            parting_distance_m=case.bonds.contact_radius_factor * (ra + rb) if case.bonds.break_on_separation else 0.0))
+            parting_distance_m=separation_factors(case)[specimen.bond_type[keep]] * (ra + rb)))
         np.save(directory / "blade.npy", rig_corners(rig.blade), allow_pickle=False)
         np.save(directory / "anvil.npy", rig_corners(rig.anvil), allow_pickle=False)
 

@@ -21,7 +21,7 @@ def write_deck(scenario: TwoParticleScenario, workdir: Path, check_every: int = 
         raise CaseError("bond_point", "YADE's bond acts in the middle of the gap (its ScGeom6D); use \"middle\" "
                         "for unequal spheres")
     b = scenario.bond
-    parting = scenario.separation_factor * (r1 + r2)
+    parting = scenario.parting_factor * (r1 + r2)
     write_bond_table(workdir / "bonds.npy", bond_table(np.array([[0, 1]]), r1 + r2, b.bond_type, b.kn_N_m3, b.ks_N_m3,
                                                        b.sigma_max_Pa, b.tau_max_Pa, b.radius_m,
                                                        parting_distance_m=parting))

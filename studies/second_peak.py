@@ -11,7 +11,7 @@ base on the same packings:
   ``F`` the whole-test campaign's (docs/examples/fig9-campaign-liggghts/optimised.toml);
 - G x0.1 on more packings (a property of the model, or one packing's accident?);
 - a tougher outer ring: the epidermis' (and the xylem's) bonds break at a larger stretch than the
-  pith's (``bonds.<pair>.separation_factor``, docs/bond-model.md), so the wall far from the
+  pith's (``bonds.<pair>.extra_separation_factor``, docs/bond-model.md), so the wall far from the
   blade can survive the first failure and be cut later, against the anvil;
 - fibres: bonds along the stem axis stiffer (``[effects.anisotropy] axial_ratio``).
 
@@ -40,7 +40,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from failure_travel import LATE_S  # noqa: E402
-from shearcli import FIG9, case_with, optimum, run_shear, summary  # noqa: E402
+from shearcli import FIG9, case_with, optimum, run_shear  # noqa: E402
 from tomatodem.case import load_case  # noqa: E402
 from tomatodem.features import moving_average, smoothing_window  # noqa: E402
 
@@ -54,8 +54,8 @@ CUT_X_M = 1.5e-3   # the blade's 1 mm and the slot's clearance, with a particle 
 WALL = ("pith_xylem", "xylem_xylem", *RING)
 
 
-def separation(pairs, factor: float) -> dict:
-    return {f"bonds.{p}.separation_factor": factor for p in pairs}
+def separation(pairs, extra: float) -> dict:
+    return {f"bonds.{p}.extra_separation_factor": extra for p in pairs}
 
 
 def settings() -> dict:
@@ -67,13 +67,12 @@ def settings() -> dict:
         "Q:optimum": ("Q", "none", "-", {}, six),
         "Q:G0.1": ("Q", "contact modulus G", "x0.1 (3.4 MPa)", {"material.shear_modulus_Pa": 0.1 * q.material.shear_modulus_Pa}, six),
         "F:optimum": ("F", "none", "-", {}, (1, 2, 3)),
-        "F:ring2": ("F", "separation factor, ring", "epidermis, xylem-epidermis 2.0 (from 1.25)", separation(RING, 2.0), (1, 2, 3)),
-        "F:wall2": ("F", "separation factor, wall", "xylem, epidermis and their pairs 2.0", separation(WALL, 2.0), (1, 2, 3)),
-        "F:all2": ("F", "separation factor, every pair", "2.0 (bonding range kept 1.25)",
-                   separation(f.bond_type_names, 2.0), (1, 2, 3)),
+        # the names give the break factor, 1.25 + extra
+        "F:ring2": ("F", "break factor, ring", "epidermis, xylem-epidermis +0.75 (breaks at 2.0, from 1.25)",
+                    separation(RING, 0.75), (1, 2, 3)),
+        "F:wall2": ("F", "break factor, wall", "xylem, epidermis and their pairs +0.75 (2.0)", separation(WALL, 0.75), (1, 2, 3)),
+        "F:ring1.5": ("F", "break factor, ring", "epidermis, xylem-epidermis +0.25 (1.5)", separation(RING, 0.25), (1, 2, 3)),
         "F:fibres3": ("F", "fibres (axial bonds)", "axial_ratio 3", {"effects.anisotropy.axial_ratio": 3.0}, (1, 2, 3)),
-        "Q:G0.1+wall2": ("Q", "G x0.1 + separation factor, wall", "3.4 MPa, wall 2.0",
-                         {"material.shear_modulus_Pa": 0.1 * q.material.shear_modulus_Pa, **separation(WALL, 2.0)}, (1, 2, 3)),
     }, {"Q": q, "F": f}
 
 
@@ -116,6 +115,14 @@ def band(curves: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.nd
     return mean, sd
 
 
+def second_peak(rows: pd.DataFrame) -> pd.Series:
+    """A second peak at the anvil: the force after LATE_S peaks inside the window (not at its
+    start, which is the tail of the first failure) and rises from the trough after the first
+    peak by at least a quarter of the first peak's force (the measured curve: 28.9 N after 20.8 N)."""
+    return (rows.late_time_s > LATE_S + 0.02) & (rows.late_rise_N > 0.25 * rows.first_peak_force_N) \
+        & (rows.first_peak_time_s < LATE_S)
+
+
 def tabulate(df: pd.DataFrame) -> pd.DataFrame:
     measures = [*FIG9, "late_force_N", "late_time_s", "trough_N", "late_rise_N", "far_wall_median_s",
                 "far_wall_by_first_pct"]
@@ -124,11 +131,11 @@ def tabulate(df: pd.DataFrame) -> pd.DataFrame:
         base = df[df.setting == f"{group.base.iloc[0]}:optimum"]
         row = {"setting": name, "base": group.base.iloc[0], "factor": group.factor.iloc[0],
                "level": group.level.iloc[0], "n": len(group), "seeds": " ".join(str(s) for s in group.seed),
-               "second_peak_packings": int((group.late_rise_N > 0.25 * group.first_peak_force_N).sum()),
+               "second_peak_packings": int(second_peak(group).sum()),
                "late_above_first_packings": int((group.late_force_N > group.first_peak_force_N).sum())}
         for m in measures:
-            s = summary(group[m])
-            row[f"{m}_mean"], row[f"{m}_sd"] = s["mean"], s["sd"]
+            # a run from before a column existed has NaN there: the packings that have it
+            row[f"{m}_mean"], row[f"{m}_sd"] = group[m].mean(), group[m].std(ddof=1)
             paired = group.merge(base[["seed", m]], on="seed", suffixes=("", "_base"))
             d = paired[m] - paired[f"{m}_base"]
             row[f"{m}_delta"] = d.mean() if len(d) else float("nan")
@@ -208,6 +215,12 @@ def main() -> None:
         bands.to_csv(bands_path, index=False, float_format="%.5g")
 
     df = pd.DataFrame(rows)
+    missing = df["far_wall_breaks"].isna() if "far_wall_breaks" in df else pd.Series(True, index=df.index)
+    for i in df.index[missing]:   # rows from before the column: their run folders in the store
+        folder = args.store / "runs" / df.at[i, "run_id"][:2] / df.at[i, "run_id"]
+        for k, v in far_wall(folder, df.at[i, "first_peak_time_s"]).items():
+            df.at[i, k] = v
+    df.to_csv(rows_path, index=False)
     order = [n for n in table if n in set(df.setting)]
     df = df.set_index("setting").loc[order].reset_index()
     summary_table = tabulate(df)

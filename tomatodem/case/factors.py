@@ -61,6 +61,11 @@ EXTRA_FACTORS: dict[str, Factor] = {
                   low=1.25, high=1.75, valid=(1.0, 1.95)),
     "x24": Factor("x24", "effects.void_pith.void_radius_m", "void pith radius", "m",
                   low=0.0, high=1.0e-3, valid=(0.0, 1.5e-3)),
+    # The outer ring's break stretch (studies/second_peak.py, docs/journal.md): epidermis bonds that
+    # break at 2.0 (r_a + r_b) instead of 1.25 keep the wall on the anvil side intact until the blade
+    # reaches it; the extra rides on x23, so the two screen together without a refused point.
+    "x25": Factor("x25", "bonds.epidermis_epidermis.extra_separation_factor",
+                  "epidermis break stretch (separation factor above x23)", "", low=0.0, high=0.75, valid=(0.0, 1.5)),
 }
 ALL_FACTORS: dict[str, Factor] = {**FACTORS, **EXTRA_FACTORS}
 

@@ -44,10 +44,10 @@ BOND_TYPE_FIELDS = {
 # Optional per bond type: absent, the type takes the [bonds] value (and the case's canonical form,
 # its digest and its decks are those of a case without the field).
 BOND_TYPE_OPTIONAL_FIELDS = {
-    "separation_factor": Num(1.0, 3.0, "", "this bond type breaks when its centre distance exceeds factor x (r_a + "
-                             "r_b) instead of bonds.contact_radius_factor x (r_a + r_b): a larger break stretch for "
-                             "one layer pair, bonds still formed within contact_radius_factor; at least "
-                             "contact_radius_factor, and only with break_on_separation"),
+    "extra_separation_factor": Num(0.0, 1.5, "", "this bond type breaks when its centre distance exceeds "
+                                   "(bonds.contact_radius_factor + extra) x (r_a + r_b): a larger break stretch for one "
+                                   "layer pair, its bonds still formed within contact_radius_factor; only with "
+                                   "break_on_separation"),
 }
 
 # Sections with fixed fields. `layers`, the bond types inside `bonds` and `effects` are

@@ -110,21 +110,10 @@ def _bonds(layer_names: tuple[str, ...], doc) -> dict:
         if t not in doc:
             raise CaseError(f"bonds.{t}", f"missing; this model's bond types are {', '.join(types)}")
         out[t] = _fields(f"bonds.{t}", BOND_TYPE_FIELDS, doc[t], optional=BOND_TYPE_OPTIONAL_FIELDS)
-        if "separation_factor" in out[t]:
-            _check_separation_factor(f"bonds.{t}.separation_factor", out[t]["separation_factor"], out)
+        if "extra_separation_factor" in out[t] and not out["break_on_separation"]:
+            # a break distance no solver would apply is refused, not ignored
+            raise CaseError(f"bonds.{t}.extra_separation_factor", "needs bonds.break_on_separation = true")
     return out
-
-
-def _check_separation_factor(field: str, value: float, bonds: dict) -> None:
-    """A bond type's own break distance needs the separation rule on, and may not lie inside the
-    bonding range (a bond formed beyond it would break at the first step)."""
-    if not bonds["break_on_separation"]:
-        raise CaseError(field, "needs bonds.break_on_separation = true (a separation factor no solver would "
-                               "apply is refused, not ignored)")
-    if value < bonds["contact_radius_factor"]:
-        hi = BOND_TYPE_OPTIONAL_FIELDS["separation_factor"].hi
-        raise CaseError(field, f"expected a number in [{bonds['contact_radius_factor']:g}, {hi:g}] (at least "
-                               f"bonds.contact_radius_factor, inside which the bonds form), got {value:g}")
 
 
 def _effects(doc) -> dict:

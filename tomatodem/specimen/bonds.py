@@ -85,10 +85,11 @@ def bond_parameters(bond_type: np.ndarray, case) -> dict[str, np.ndarray]:
 
 def separation_factors(case) -> np.ndarray:
     """Per bond type (``case.bond_type_names`` order), the factor f of the separation rule: a
-    bond breaks once its centre distance exceeds f (r_a + r_b). A type's own
-    ``separation_factor`` if it has one, else ``bonds.contact_radius_factor``; all 0 (never)
-    with ``break_on_separation`` off."""
+    bond breaks once its centre distance exceeds f (r_a + r_b). ``bonds.contact_radius_factor``
+    plus the type's ``extra_separation_factor`` (0 if it has none); all 0 (never) with
+    ``break_on_separation`` off."""
     if not case.bonds.break_on_separation:
         return np.zeros(len(case.bond_type_names))
-    default = float(case.bonds.contact_radius_factor)
-    return np.array([float(case.bonds[t].to_dict().get("separation_factor", default)) for t in case.bond_type_names])
+    factor = float(case.bonds.contact_radius_factor)
+    return np.array([factor + float(case.bonds[t].to_dict().get("extra_separation_factor", 0.0))
+                     for t in case.bond_type_names])

@@ -72,6 +72,7 @@ def settings() -> dict:
                     separation(RING, 0.75), (1, 2, 3)),
         "F:wall2": ("F", "break factor, wall", "xylem, epidermis and their pairs +0.75 (2.0)", separation(WALL, 0.75), (1, 2, 3)),
         "F:ring1.5": ("F", "break factor, ring", "epidermis, xylem-epidermis +0.25 (1.5)", separation(RING, 0.25), (1, 2, 3)),
+        "F:ring1.75": ("F", "break factor, ring", "epidermis, xylem-epidermis +0.5 (1.75)", separation(RING, 0.5), (1, 2, 3)),
         "F:fibres3": ("F", "fibres (axial bonds)", "axial_ratio 3", {"effects.anisotropy.axial_ratio": 3.0}, (1, 2, 3)),
     }, {"Q": q, "F": f}
 
@@ -215,6 +216,9 @@ def main() -> None:
         bands.to_csv(bands_path, index=False, float_format="%.5g")
 
     df = pd.DataFrame(rows)
+    known = df.setting.isin(list(table))   # the table's wording, also for rows written before it changed
+    df.loc[known, "factor"] = df.setting[known].map(lambda n: table[n][1])
+    df.loc[known, "level"] = df.setting[known].map(lambda n: table[n][2])
     missing = df["far_wall_breaks"].isna() if "far_wall_breaks" in df else pd.Series(True, index=df.index)
     for i in df.index[missing]:   # rows from before the column: their run folders in the store
         folder = args.store / "runs" / df.at[i, "run_id"][:2] / df.at[i, "run_id"]

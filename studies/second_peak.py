@@ -124,6 +124,18 @@ def second_peak(rows: pd.DataFrame) -> pd.Series:
         & (rows.first_peak_time_s < LATE_S)
 
 
+def with_band(bands: pd.DataFrame, name: str, setting: tuple, bases: dict, store: Path, rows: list) -> pd.DataFrame:
+    """``bands`` with the band of ``name`` over every packing it has a row for (replaced if there)."""
+    base, _, _, values, _ = setting
+    seeds = sorted({int(x["seed"]) for x in rows if x["setting"] == name})
+    curves = [smoothed(store / "cases" / f"out-{case_with(bases[base], {**values, 'meta.seed': s}).digest[:16]}"
+                       / "history.csv") for s in seeds]
+    mean, sd = band(curves)
+    kept = bands[bands.setting != name] if len(bands) else bands
+    return pd.concat([kept, pd.DataFrame({"setting": name, "time_s": GRID_S, "mean_N": mean, "sd_N": sd,
+                                          "n": len(curves)})], ignore_index=True)
+
+
 def tabulate(df: pd.DataFrame) -> pd.DataFrame:
     measures = [*FIG9, "late_force_N", "late_time_s", "trough_N", "late_rise_N", "far_wall_median_s",
                 "far_wall_by_first_pct"]
@@ -206,13 +218,11 @@ def main() -> None:
                   f"broken {r['bonds_broken']}/{r['bonds']} cpu {r['cpu_s']:.0f} s [{time.monotonic() - t0:.0f} s]",
                   flush=True)
             pd.DataFrame(rows).to_csv(rows_path, index=False)
-        curves = [smoothed(args.store / "cases" / f"out-{case_with(bases[base], {**values, 'meta.seed': s}).digest[:16]}"
-                           / "history.csv")
-                  for s in sorted({int(x["seed"]) for x in rows if x["setting"] == name})]
-        mean, sd = band(curves)
-        kept = bands[bands.setting != name] if len(bands) else bands
-        bands = pd.concat([kept, pd.DataFrame({"setting": name, "time_s": GRID_S, "mean_N": mean, "sd_N": sd,
-                                               "n": len(curves)})], ignore_index=True)
+        bands = with_band(bands, name, table[name], bases, args.store, rows)
+        bands.to_csv(bands_path, index=False, float_format="%.5g")
+    # a setting whose runs were stopped before its band was drawn: from the curves its runs left
+    for name in sorted({x["setting"] for x in rows} - set(bands.setting if len(bands) else ())):
+        bands = with_band(bands, name, table[name], bases, args.store, rows)
         bands.to_csv(bands_path, index=False, float_format="%.5g")
 
     df = pd.DataFrame(rows)

@@ -58,7 +58,7 @@ def result_document(summary: dict) -> dict:
 @click.option("--validation-length", "validation_length_m", type=float, default=None,
               help="Segment length (m) of the validation runs at quick fidelity (default: the campaign's).")
 @click.option("--factors", "factors", default=None,
-              help="Comma-separated factor codes to screen (default: x1..x24; `tomatodem case schema` lists them).")
+              help=f"Comma-separated factor codes to screen (default: x1..x{len(ALL_FACTORS)}; `tomatodem case schema` lists them).")
 @click.option("--screen-runs", type=click.IntRange(4, 1024), default=32, show_default=True,
               help="Points of the two-level screen (a power of two above the number of factors).")
 @click.option("--baseline", type=click.Path(file_okay=False, path_type=Path), default=None,

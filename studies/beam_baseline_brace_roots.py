@@ -22,31 +22,20 @@ from pathlib import Path
 import numpy as np
 
 from tomatodem.beam import hollow_ellipse_second_moment, modulus_from_slope, three_point_slope
-from tomatodem.bending_features import bending_features
-from tomatodem.brace_roots import join, read_curve, read_index, read_table
+from tomatodem.brace_roots import measured_roots
 from tomatodem.held_out import is_held_out, prediction_errors
 
 SPAN_MM = 17.0
 
 
 def joined_roots(folder: Path) -> tuple[list[dict], dict]:
-    table = next(p for p in (folder / "specimens_2019.csv", folder / "specimens.csv") if p.exists())
-    roots = read_table(table)
-    out, counts = [], {"curves": 0, "unjoined": 0, "no_geometry": 0}
-    for row in read_index(folder):
-        counts["curves"] += 1
-        _, x, f = read_curve(row["path"])
-        root = join(row["label"], float(f.max()), roots)
-        if root is None:
-            counts["unjoined"] += 1
-            continue
-        if root.geometry_mm is None:
-            counts["no_geometry"] += 1
-            continue
-        slope = bending_features(x, f)["initial_slope_N_m"] * 1e-3          # N/mm
-        i = hollow_ellipse_second_moment(*root.geometry_mm)                  # mm^4
-        out.append({"root": root.name, "plant": root.plant, "slope_N_mm": slope, "I_mm4": i,
-                    "E_MPa": modulus_from_slope(slope, i, SPAN_MM), "held_out": is_held_out(root.plant)})
+    measured, counts = measured_roots(folder)
+    out = []
+    for m in measured:
+        slope = m.features["initial_slope_N_m"] * 1e-3                       # N/mm
+        i = hollow_ellipse_second_moment(*m.root.geometry_mm)                # mm^4
+        out.append({"root": m.root.name, "plant": m.root.plant, "slope_N_mm": slope, "I_mm4": i,
+                    "E_MPa": modulus_from_slope(slope, i, SPAN_MM), "held_out": is_held_out(m.root.plant)})
     return out, counts
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .bending_features import bending_features
 from .case.validate import TUBE_WALL_PARTICLES
 from .errors import CaseError
 
@@ -135,6 +136,46 @@ def read_index(folder: Path) -> list[dict]:
     return rows
 
 
+@dataclass(frozen=True)
+class MeasuredRoot:
+    """A curve joined to its root (with geometry): the root, the curve's file and its features
+    (tomatodem.bending_features, SI units)."""
+
+    root: Root
+    curve: Path
+    features: dict
+
+
+def table_path(folder: Path) -> Path:
+    """The per-root table of a data folder: specimens_2019.csv (the full source) or specimens.csv
+    (reference/measured/maize-brace-root/)."""
+    for name in ("specimens_2019.csv", "specimens.csv"):
+        if (Path(folder) / name).exists():
+            return Path(folder) / name
+    raise CaseError("--data", f"{folder}: no specimens_2019.csv or specimens.csv (the per-root table)")
+
+
+def measured_roots(folder: Path) -> tuple[list[MeasuredRoot], dict]:
+    """Every curve of a data folder that joins a root with CT geometry, with its features, and
+    the counts of what was left out (``curves``, ``unjoined``, ``no_geometry``)."""
+    folder = Path(folder)
+    if not (folder / "curves_index.csv").exists():
+        raise CaseError("--data", f"{folder}: no curves_index.csv (the layout of reference/measured/maize-brace-root/)")
+    roots = read_table(table_path(folder))
+    out, counts = [], {"curves": 0, "unjoined": 0, "no_geometry": 0}
+    for row in read_index(folder):
+        counts["curves"] += 1
+        _, x, f = read_curve(row["path"])
+        root = join(row["label"], float(f.max()), roots)
+        if root is None:
+            counts["unjoined"] += 1
+        elif root.geometry_mm is None:
+            counts["no_geometry"] += 1
+        else:
+            out.append(MeasuredRoot(root, Path(row["path"]), bending_features(x, f)))
+    return out, counts
+
+
 def find_root(roots: list[Root], name: str, table_name: str) -> Root:
     """The root called ``name`` (``Root.name``, any case), or CaseError naming the option."""
     found = [r for r in roots if r.name.lower() == str(name).strip().lower()]
@@ -150,7 +191,15 @@ def root_case(case, root: Root):
     """``case`` at ``root``'s own section: its tube from the CT ellipses (mm to m; ``a`` along
     the load), the stem (the circle the tube is carved from) just enclosing it, and the particles
     made finer where the wall would otherwise be thinner than ``TUBE_WALL_PARTICLES`` of them.
-    Everything else, the span and the tissue among it, stays the case's."""
+    Everything else, the span and the tissue among it, stays the case's.
+
+    Finer particles keep the tissue: the bond radius shrinks with the particle diameter (ratio q)
+    and every bond's k_n, k_s (per area, N/m^3) grow by 1/q. A bond is then the same spring per
+    unit length of the network (k_n pi R_b^2 over a bond length ~ d scales as q^0 per d^2 of
+    section), so the tube's modulus and its stresses at a given load are the case's; with the bond
+    radius kept, the modulus would grow as 1/q and thin-walled roots would be stiffer tissue.
+    Why: a bond's axial spring k_n pi R_b^2 (scales as q) over its length (q) per section area it
+    carries (q^2) is a modulus that does not change; its force at sigma_max per area does not either."""
     ao, bo, ai, bi = (v * 1e-3 for v in root.section_mm())
     if case.stem.model != "traditional":
         raise CaseError("stem.model", f"expected 'traditional' for a root (one tissue), got {case.stem.model!r}")
@@ -161,12 +210,19 @@ def root_case(case, root: Root):
     # The case's particles, or finer where the root's wall would hold fewer than the tube rule's.
     wall = min(ao - ai, bo - bi)
     particle = doc["layers"]["uniform"]["particle_diameter_m"]
-    doc["layers"]["uniform"]["particle_diameter_m"] = min(particle, wall / TUBE_WALL_PARTICLES)
+    finer = min(particle, wall / TUBE_WALL_PARTICLES)
+    doc["layers"]["uniform"]["particle_diameter_m"] = finer
+    q = finer / particle
+    if q < 1.0:
+        doc["bonds"]["radius_m"] *= q
+        for pair in case.bond_type_names:
+            doc["bonds"][pair]["kn_N_m3"] /= q
+            doc["bonds"][pair]["ks_N_m3"] /= q
     doc["tube"] = {"outer_a_m": ao, "outer_b_m": bo, "inner_a_m": ai, "inner_b_m": bi}
     doc["meta"]["name"] = f"{case.meta.name}-{root.name.lower()}"[:64]
     doc["meta"]["description"] = f"{case.meta.description} (root {root.name}, table line {root.line})"
     return type(case)(doc)
 
 
-__all__ = ["GEOMETRY", "Root", "UL_MATCH_N", "find_root", "join", "parse_label", "read_curve", "read_index",
+__all__ = ["GEOMETRY", "MeasuredRoot", "Root", "measured_roots", "table_path", "UL_MATCH_N", "find_root", "join", "parse_label", "read_curve", "read_index",
            "read_table", "root_case"]

@@ -17,6 +17,7 @@ _COMMANDS = [
     ("deck", "deck"),
     ("shear", "shear"),
     ("bend", "bend"),
+    ("roots", "roots"),
     ("runs", "runs"),
     ("synth", "synth"),
     ("diagnose", "diagnose"),

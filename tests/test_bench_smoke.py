@@ -96,3 +96,11 @@ def test_limp_bonds_do_the_fix_work_and_leave_the_plain_stem_motion_unchanged(tm
     assert np.all(limp_h[:, 2] == len(specimen_of(limp).bonds))  # every bond intact to the end
     assert plain[:, 1].max() > 0  # the blade reached the stem
     np.testing.assert_allclose(limp_h[:, [1, 3]], plain[:, [1, 3]], rtol=1e-9, atol=1e-15)
+
+
+def test_root_bending_benchmark_prints_cpu_seconds_against_the_target():
+    out = run_quick("bench_root_bending.py")
+    lines = out.splitlines()
+    assert lines[0].startswith("tiny-bending-root:") and "particles" in lines[0]
+    cpu = float(lines[1].split()[1])
+    assert cpu > 0 and lines[2].startswith("target: 120 s on one core: met")

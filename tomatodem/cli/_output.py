@@ -10,6 +10,16 @@ from ..jsonsafe import plain
 json_option = click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of text.")
 
 
+def with_options(options: list):
+    """One decorator applying a list of click options in their order (options shared by a group's
+    commands)."""
+    def apply(f):
+        for option in reversed(options):
+            f = option(f)
+        return f
+    return apply
+
+
 def emit(result: dict, as_json: bool, text: str | None = None) -> None:
     """Print ``result`` as JSON, or ``text`` (falling back to key: value lines)."""
     if as_json:

@@ -9,7 +9,7 @@ from ..checks import ROUNDOFF_TIMESTEP, segment_verdict, speedup_verdict
 from ..experiments import KINDS
 from ..simulate import default_store, ensemble, full_length, simulate
 from ..solvers import SOLVERS
-from ._output import emit, json_option
+from ._output import emit, json_option, with_options
 
 SPEEDUP_TOLERANCE_PCT = 3.0
 SEGMENT_TOLERANCE_PCT = 5.0
@@ -30,10 +30,7 @@ _common = [
 ]
 
 
-def common(f):
-    for option in reversed(_common):
-        f = option(f)
-    return f
+common = with_options(_common)
 
 
 @click.group()

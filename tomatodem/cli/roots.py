@@ -20,7 +20,7 @@ from ..held_out import is_held_out
 from ..simulate import PackingCache, default_store, ensemble, simulate
 from ..solvers import SOLVERS
 from ..timestep import time_step
-from ._output import emit, json_option
+from ._output import emit, json_option, with_options
 
 TEST = "three_point_bending"
 
@@ -103,12 +103,19 @@ def _run(cases, labels, solver, store, jobs, progress):
     return rows
 
 
-def _print_estimate(est, jobs, what):
+def _estimate_and_run(cases, labels, solver, store, jobs, progress, estimate_only, what):
+    """Print the runs' estimated cost first, then run them: (rows, estimate, wall s), or None
+    when only the estimate was asked for."""
+    est = _estimate(cases, store)
     cpu = sum(e["cpu_s"] for e in est)
     click.echo(f"estimate: {len(est)} runs ({what}), {sum(e['particles'] for e in est) / len(est):.0f} particles and "
                f"{sum(e['steps'] for e in est) / len(est):,.0f} steps a run on average; {cpu / 60:.1f} CPU-min, about "
                f"{cpu / 60 / jobs:.0f} min wall on {jobs} free core(s)", err=True)
-    return cpu
+    if estimate_only:
+        return None
+    t0 = time.time()
+    rows = _run(cases, labels, solver, store, jobs, progress)
+    return rows, est, time.time() - t0
 
 
 _common = [
@@ -130,10 +137,7 @@ _common = [
 ]
 
 
-def common(f):
-    for option in reversed(_common):
-        f = option(f)
-    return f
+common = with_options(_common)
 
 
 @click.group()
@@ -163,7 +167,7 @@ def calibrate(data, solver, names, packings, speedup, out, store, jobs, estimate
     """Fit the tissue's stiffness and strength factors to the training roots' initial slope and
     maximum load (least squares on standardised log residuals); write the calibrated case."""
     base = load_case(case_name)
-    if base.bending is None:
+    if "bending" not in base:
         raise CaseError("--case", f"{case_name}: no [bending] section (a three-point bending case is needed)")
     centre = _factor_pair(centre, "--centre")
     if not (math.isfinite(step) and 1.0 < step <= 100.0):
@@ -187,19 +191,18 @@ def calibrate(data, solver, names, packings, speedup, out, store, jobs, estimate
                                "strength": strength})
     click.echo(f"training roots ({len(chosen)} of {len(training)}; split by plant, tomatodem.held_out): "
                + ", ".join(m.root.name for m in chosen), err=True)
-    est = _estimate(cases, store)
-    _print_estimate(est, jobs, f"{len(chosen)} roots x (centre on {packings} + 2 arms on {arm_packings} packings)")
-    if estimate_only:
+    done = _estimate_and_run(cases, labels, solver, store, jobs, not no_progress, estimate_only,
+                             f"{len(chosen)} roots x (centre on {packings} + 2 arms on {arm_packings} packings)")
+    if done is None:
         return
-    t0 = time.time()
-    rows = _run(cases, labels, solver, store, jobs, not no_progress)
+    rows, est, elapsed = done
     fits = {resp: rc.fit_plane([r for r in rows if r["ok"]], resp) for resp in rc.RESPONSES}
     targets = {m.root.name: {r: m.features[r] for r in rc.RESPONSES} for m in chosen}
     sigma = rc.sigma_at_centre([r for r in rows if r["ok"]], centre)
     solution = rc.solve(fits, targets, sigma)
     calibrated = root_report.calibrated_case(base, solution, speedup, chosen, data, packings)
     result = root_report.write_calibration(out, base, calibrated, chosen, rows, fits, solution, sigma, design,
-                                           counts, time.time() - t0, est)
+                                           counts, elapsed, est)
     emit(result, as_json, text=root_report.calibration_text(result))
 
 
@@ -215,7 +218,7 @@ def validate(data, solver, names, packings, speedup, out, store, jobs, estimate_
     """Run each held-out root at its own section and compare slope and maximum load with its own
     curve, beside Euler-Bernoulli with the training roots' modulus and each root's own I."""
     base = load_case(case_name)
-    if base.bending is None:
+    if "bending" not in base:
         raise CaseError("--case", f"{case_name}: no [bending] section (a three-point bending case is needed)")
     _check_speedup(speedup)
     store = store or default_store()
@@ -241,12 +244,10 @@ def validate(data, solver, names, packings, speedup, out, store, jobs, estimate_
             labels.append({"command": "roots validate", "root": m.root.name})
     click.echo(f"held-out roots ({len(chosen)} of {len(held)}, {len({m.root.plant for m in chosen})} of "
                f"{len({m.root.plant for m in held})} held-out plants): " + ", ".join(m.root.name for m in chosen), err=True)
-    est = _estimate(cases, store)
-    _print_estimate(est, jobs, f"{len(chosen)} roots x {packings} packings")
-    if estimate_only:
+    done = _estimate_and_run(cases, labels, solver, store, jobs, not no_progress, estimate_only,
+                             f"{len(chosen)} roots x {packings} packings")
+    if done is None:
         return
-    t0 = time.time()
-    rows = _run(cases, labels, solver, store, jobs, not no_progress)
-    result = root_report.write_validation(out, base, chosen, training, held, rows, counts, bands, time.time() - t0,
-                                          est, data)
+    rows, est, elapsed = done
+    result = root_report.write_validation(out, base, chosen, training, held, rows, counts, bands, elapsed, est, data)
     emit(result, as_json, text=root_report.validation_text(result))

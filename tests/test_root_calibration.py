@@ -185,7 +185,7 @@ def test_a_tiny_calibration_and_validation_through_liggghts(tmp_path):
     assert code == 0, err
     assert err.startswith("training roots (1 of") and "estimate:" in err   # the estimate comes first
     cal = json.loads(out)
-    assert cal["runs"] == 3 and cal["failed_runs"] == 0
+    assert cal["runs"] == 4 and cal["confirmation_runs"] == 1 and cal["failed_runs"] == 0   # star + confirmation
     fits = cal["fits"]
     # Bonded regime: the slope follows the springs, the maximum load the strengths.
     assert 0.3 < fits["initial_slope_N_m"]["exponent_stiffness"] < 1.5
@@ -200,6 +200,10 @@ def test_a_tiny_calibration_and_validation_through_liggghts(tmp_path):
     assert cal["objective_J"] == pytest.approx(0.0, abs=1e-9)
     runs = list(csv.DictReader(open(tmp_path / "cal" / "runs.csv")))
     assert all(float(r["cpu_s"]) > 0 for r in runs)
+    # The confirmation ran the written case: its slope is the one the planes predicted, up to
+    # the planes' own misfit (a factor of two at most on this tiny root).
+    (root,) = cal["training_roots"]
+    assert 0.5 < root["confirmed_initial_slope_N_m"] / root["fitted_initial_slope_N_m"] < 2.0
 
     code, out, err = tomatodem("roots", "validate", "--data", DATA, "--case", cal["case_file"], "--root", HELD_ROOTS[0],
                                "--root", HELD_ROOTS[1], "--packings", "2", "--bands", "1", "--out", tmp_path / "val",
@@ -228,3 +232,10 @@ def test_a_tiny_calibration_and_validation_through_liggghts(tmp_path):
         i = float(p["I_mm4"]) * 1e-12
         assert float(p["beam_median_modulus_initial_slope_N_m"]) == pytest.approx(48 * np.median(moduli) * i / span**3)
     assert (tmp_path / "val" / "predicted_vs_measured.png").exists()
+
+
+def test_quasi_static_speedup_keeps_the_root_s_periods_over_the_stroke():
+    # f1 ~ sqrt(stiffness): 4x stiffer bonds -> twice the speed-up for the same periods.
+    assert rc.quasi_static_speedup(20000.0, 3500.0, 14000.0) == 40000.0
+    assert rc.quasi_static_speedup(20000.0, 3500.0, 15000.0) == 41000.0   # 41,403 rounded down to two figures
+    assert rc.quasi_static_speedup(20000.0, 1.0, 1e6) == 1e5                # the case rule's bound

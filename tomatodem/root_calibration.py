@@ -148,6 +148,16 @@ def sigma_at_centre(rows: list[dict], centre: tuple[float, float]) -> dict:
     return out
 
 
+def quasi_static_speedup(speedup: float, centre_stiffness: float, stiffness: float) -> float:
+    """The speed-up for the calibrated tissue that is as quasi-static as ``speedup`` was at the
+    design centre: a root's first bending mode, f1 ~ sqrt(EI / m) / L^2, rises as the square root
+    of the bonds' stiffness, so the same number of its periods fits the stroke at a speed-up
+    larger by sqrt(stiffness / centre). Rounded down to two figures, within the case rule's 1e5."""
+    value = speedup * math.sqrt(stiffness / centre_stiffness)
+    unit = 10.0 ** (math.floor(math.log10(value)) - 1)
+    return float(min(math.floor(value / unit) * unit, 1e5))
+
+
 # --- which roots ---------------------------------------------------------------------------
 
 def run_cost(tube_area_m2: float, length_m: float, particle_m: float, reference: tuple[float, float, float]) -> float:
@@ -203,5 +213,5 @@ def beam_slope_N_m(measured_root, modulus_Pa: float, span_m: float) -> float:
 
 
 __all__ = ["CPU_S_PER_PARTICLE_STEP", "FACTORS", "MEASUREMENT_LOG_U", "PlaneFit", "RESPONSES", "beam_moduli_Pa",
-           "beam_slope_N_m", "FEATURE_COLUMNS", "fit_plane", "log_ensemble_se", "pick_per_plant", "run_cost",
+           "beam_slope_N_m", "FEATURE_COLUMNS", "fit_plane", "log_ensemble_se", "pick_per_plant", "quasi_static_speedup", "run_cost",
            "second_moment_mm4", "sigma_at_centre", "solve", "split", "star_design", "tissue_values", "tube_area_m2"]

@@ -32,10 +32,12 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
         w.writerows(rows)
 
 
-def calibrated_case(base, solution: dict, speedup, chosen: list, data: Path, packings: int):
+def calibrated_case(base, solution: dict, speedup, centre_stiffness: float, chosen: list, data: Path, packings: int):
+    """The base case with the calibrated factors, at the speed-up that is as quasi-static for the
+    calibrated tissue as the design's was at its centre (rc.quasi_static_speedup)."""
     values = rc.tissue_values(base, solution["stiffness"], solution["strength"])
-    if speedup is not None:
-        values["fidelity.speedup"] = speedup
+    star = speedup if speedup is not None else base.fidelity.speedup
+    values["fidelity.speedup"] = rc.quasi_static_speedup(star, centre_stiffness, solution["stiffness"])
     values["meta.name"] = f"{base.meta.name}-calibrated"[:64]
     head = (f"{base.meta.name} tissue calibrated on slope and max load of {len(chosen)} training roots of "
             f"{Path(data).name} (by plant, {packings} packings): bonds k x {solution['stiffness']:.4g}, "
@@ -67,7 +69,7 @@ def arm_exponents(rows: list[dict], design: list[tuple]) -> list[dict]:
 
 
 def write_calibration(out: Path, base, calibrated, chosen, rows, fits, solution, sigma, design, counts, elapsed_s,
-                      estimate) -> dict:
+                      estimate, confirmed=()) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     case_path = out / f"{calibrated.meta.name}.toml"
@@ -84,9 +86,22 @@ def write_calibration(out: Path, base, calibrated, chosen, rows, fits, solution,
             row[f"measured_{resp}"] = m.features[resp]
             row[f"fitted_{resp}"] = math.exp(fit.predict_log(name, solution["stiffness"], solution["strength"]))
             row[f"z_{resp}"] = solution["z"][name][resp]
+            runs = [r[resp] for r in confirmed if r["root"] == name and r["ok"]]
+            s = summary(runs)
+            row[f"confirmed_{resp}"], row[f"confirmed_{resp}_sd"], row["confirmed_packings"] = s["mean"], s["sd"], s["n"]
         per_root.append(row)
+    if confirmed:
+        _write_csv(out / "confirmation_runs.csv", list(confirmed))
     _write_csv(out / "training_roots.csv", per_root)
-    cpu = [r["cpu_s"] for r in rows if math.isfinite(r["cpu_s"])]
+    cpu = [r["cpu_s"] for r in [*rows, *confirmed] if math.isfinite(r["cpu_s"])]
+    confirm_scores = {}
+    done = [p for p in per_root if p["confirmed_packings"]]
+    if done:
+        for resp in rc.RESPONSES:
+            confirm_scores[resp] = prediction_errors([p[f"confirmed_{resp}"] for p in done],
+                                                     [p[f"measured_{resp}"] for p in done])
+            confirm_scores[resp]["mean_log_residual"] = float(np.mean(
+                [math.log(p[f"confirmed_{resp}"] / p[f"measured_{resp}"]) for p in done]))
     result = {
         "case": calibrated.meta.name, "case_file": str(case_path), "description": calibrated.meta.description,
         "base_case": base.meta.name, "stiffness_factor": solution["stiffness"], "strength_factor": solution["strength"],
@@ -96,8 +111,9 @@ def write_calibration(out: Path, base, calibrated, chosen, rows, fits, solution,
                         "residual_log_sd": f.residual_sd, "dof": f.dof} for resp, f in fits.items()},
         "design": [{"stiffness": k, "strength": s, "seeds": list(seeds)} for k, s, seeds in design],
         "training_roots": per_root, "sigma_log": sigma, "arm_exponents": exps,
-        "runs": len(rows), "failed_runs": sum(not r["ok"] for r in rows),
-        "from_store": sum(r["from_store"] for r in rows), "cpu_s_total": float(np.sum(cpu)) if cpu else float("nan"),
+        "confirmation": confirm_scores, "confirmation_runs": len(confirmed),
+        "runs": len(rows) + len(confirmed), "failed_runs": sum(not r["ok"] for r in [*rows, *confirmed]),
+        "from_store": sum(r["from_store"] for r in [*rows, *confirmed]), "cpu_s_total": float(np.sum(cpu)) if cpu else float("nan"),
         "cpu_s_estimated": float(sum(e["cpu_s"] for e in estimate)), "wall_s": elapsed_s, "data_counts": counts,
     }
     (out / "calibration.json").write_text(json.dumps(plain(result), indent=1) + "\n", encoding="utf-8")
@@ -125,13 +141,19 @@ def _calibration_md(r: dict) -> str:
             lines.append(f"| {e['root']} | {e['seed']} | {e['initial_slope_N_m_vs_stiffness']:.3f} | "
                          f"{e['initial_slope_N_m_vs_strength']:.3f} | {e['max_load_N_vs_stiffness']:.3f} | "
                          f"{e['max_load_N_vs_strength']:.3f} |")
-    lines += ["", "## Training roots at the calibrated factors (from the planes)", "",
-              "| root | I (mm^4) | slope measured (N/mm) | fitted | z | max load measured (N) | fitted | z |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += ["", "## Training roots at the calibrated factors", "",
+              "Fitted: the planes' prediction; run: the calibrated case itself (mean +- sd over its packings).", "",
+              "| root | I (mm^4) | slope measured (N/mm) | fitted | z | run | max load measured (N) | fitted | z | run |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for t in r["training_roots"]:
+        run = {resp: (f"{t[f'confirmed_{resp}'] * scale:.2f} +- {np.nan_to_num(t[f'confirmed_{resp}_sd']) * scale:.2f}"
+                      if t["confirmed_packings"] else "-") for resp, scale in (("initial_slope_N_m", 1e-3), ("max_load_N", 1.0))}
         lines.append(f"| {t['root']} | {t['I_mm4']:.2f} | {t['measured_initial_slope_N_m'] / 1e3:.2f} | "
-                     f"{t['fitted_initial_slope_N_m'] / 1e3:.2f} | {t['z_initial_slope_N_m']:+.2f} | "
-                     f"{t['measured_max_load_N']:.2f} | {t['fitted_max_load_N']:.2f} | {t['z_max_load_N']:+.2f} |")
+                     f"{t['fitted_initial_slope_N_m'] / 1e3:.2f} | {t['z_initial_slope_N_m']:+.2f} | {run['initial_slope_N_m']} | "
+                     f"{t['measured_max_load_N']:.2f} | {t['fitted_max_load_N']:.2f} | {t['z_max_load_N']:+.2f} | {run['max_load_N']} |")
+    for resp, c in r["confirmation"].items():
+        lines.append(f"\nThe calibrated case on the training roots, {resp}: mean log residual {c['mean_log_residual']:+.3f}, "
+                     f"median abs error {100 * c['median_abs_rel_error']:.0f} %, R2 {c['r2']:.2f}.")
     return "\n".join(lines) + "\n"
 
 

@@ -162,8 +162,11 @@ def _check_speedup(speedup):
 @click.option("--step", type=float, default=2.0, show_default=True, help="Each factor's step of the star (> 1).")
 @click.option("--arm-packings", type=int, default=1, show_default=True,
               help="Packings of each arm of the star (seeds 1..N, the centre's first ones).")
+@click.option("--confirm-packings", type=click.IntRange(0, 50), default=1, show_default=True,
+              help="Run the calibrated case on every training root on this many packings (0: none): "
+                   "how far the planes' prediction is from the model at the optimum.")
 def calibrate(data, solver, names, packings, speedup, out, store, jobs, estimate_only, no_progress, as_json,
-              case_name, count, centre, step, arm_packings):
+              case_name, count, centre, step, arm_packings, confirm_packings):
     """Fit the tissue's stiffness and strength factors to the training roots' initial slope and
     maximum load (least squares on standardised log residuals); write the calibrated case."""
     base = load_case(case_name)
@@ -200,9 +203,21 @@ def calibrate(data, solver, names, packings, speedup, out, store, jobs, estimate
     targets = {m.root.name: {r: m.features[r] for r in rc.RESPONSES} for m in chosen}
     sigma = rc.sigma_at_centre([r for r in rows if r["ok"]], centre)
     solution = rc.solve(fits, targets, sigma)
-    calibrated = root_report.calibrated_case(base, solution, speedup, chosen, data, packings)
+    calibrated = root_report.calibrated_case(base, solution, speedup, centre[0], chosen, data, packings)
+    click.echo(f"calibrated: stiffness x {solution['stiffness']:.4g}, strength x {solution['strength']:.4g}, "
+               f"speed-up {calibrated.fidelity.speedup:g}", err=True)
+    confirmed = []
+    if confirm_packings:
+        cases, labels = [], []
+        for m in chosen:
+            for case in ensemble(_point_case(calibrated, m, 1.0, 1.0, None), range(1, confirm_packings + 1)):
+                cases.append(case)
+                labels.append({"command": "roots calibrate", "root": m.root.name, "confirm": True})
+        confirmed, more, extra_s = _estimate_and_run(cases, labels, solver, store, jobs, not no_progress, False,
+                                                     f"the calibrated case on {len(chosen)} roots x {confirm_packings} packings")
+        est, elapsed = est + more, elapsed + extra_s
     result = root_report.write_calibration(out, base, calibrated, chosen, rows, fits, solution, sigma, design,
-                                           counts, elapsed, est)
+                                           counts, elapsed, est, confirmed)
     emit(result, as_json, text=root_report.calibration_text(result))
 
 

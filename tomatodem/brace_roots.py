@@ -220,7 +220,9 @@ def root_case(case, root: Root):
             doc["bonds"][pair]["ks_N_m3"] /= q
     doc["tube"] = {"outer_a_m": ao, "outer_b_m": bo, "inner_a_m": ai, "inner_b_m": bi}
     doc["meta"]["name"] = f"{case.meta.name}-{root.name.lower()}"[:64]
-    doc["meta"]["description"] = f"{case.meta.description} (root {root.name}, table line {root.line})"
+    suffix = f" (root {root.name}, table line {root.line})"
+    # The case rule's 200 characters: the case's own description gives way to the root's name.
+    doc["meta"]["description"] = case.meta.description[:200 - len(suffix)] + suffix
     return type(case)(doc)
 
 

@@ -239,3 +239,9 @@ def test_quasi_static_speedup_keeps_the_root_s_periods_over_the_stroke():
     assert rc.quasi_static_speedup(20000.0, 3500.0, 14000.0) == 40000.0
     assert rc.quasi_static_speedup(20000.0, 3500.0, 15000.0) == 41000.0   # 41,403 rounded down to two figures
     assert rc.quasi_static_speedup(20000.0, 1.0, 1e6) == 1e5                # the case rule's bound
+
+
+def test_r2_of_one_root_is_nan_not_a_division_by_zero():
+    from tomatodem.held_out import prediction_errors
+    e = prediction_errors([3.0], [2.0])
+    assert math.isnan(e["r2"]) and e["median_abs_error"] == 1.0 and e["bias"] == 1.0

@@ -24,16 +24,18 @@ def is_held_out(plant: tuple[int, int], fraction: float = HELD_OUT_FRACTION) -> 
 def prediction_errors(predicted, measured) -> dict:
     """Median absolute error (in the values' unit and relative to each measured value), bias (mean
     of predicted - measured, and the median relative error) and R2 = 1 - SS_res / SS_tot about
-    the measured mean (negative when the prediction is worse than that mean)."""
+    the measured mean (negative when the prediction is worse than that mean; NaN when the
+    measured values do not vary, e.g. one root)."""
     p, m = np.asarray(predicted, float), np.asarray(measured, float)
     err = p - m
+    ss_tot = float(np.sum((m - m.mean()) ** 2))
     return {
         "n": int(m.size),
         "median_abs_error": float(np.median(np.abs(err))),
         "median_abs_rel_error": float(np.median(np.abs(err) / np.abs(m))),
         "bias": float(np.mean(err)),
         "median_rel_error": float(np.median(err / m)),
-        "r2": float(1.0 - np.sum(err**2) / np.sum((m - m.mean()) ** 2)),
+        "r2": float(1.0 - np.sum(err**2) / ss_tot) if ss_tot > 0 else float("nan"),
     }
 
 

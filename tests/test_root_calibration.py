@@ -245,3 +245,23 @@ def test_r2_of_one_root_is_nan_not_a_division_by_zero():
     from tomatodem.held_out import prediction_errors
     e = prediction_errors([3.0], [2.0])
     assert math.isnan(e["r2"]) and e["median_abs_error"] == 1.0 and e["bias"] == 1.0
+
+
+def test_broken_through_cuts_the_rig_force_after_a_complete_failure():
+    from tomatodem.bending_features import bending_features, broken_through
+    x = np.arange(0, 3.0e-3, 10e-6)
+    f = np.where(x < 1e-3, 4000 * x, 0.0)                 # a rise to 4 N, broken through at 1 mm
+    f = np.where(x > 2.5e-3, 30000 * (x - 2.5e-3), f)      # the nose presses the halves on the supports
+    f[5] = 0.0                                             # one sample of rattle at the start: no cut
+    end = broken_through(x, f)
+    assert x[end - 1] == pytest.approx(1e-3, abs=1e-9)    # the first sample of the broken stretch, kept
+    feats = bending_features(x, f)
+    assert feats["max_load_N"] == pytest.approx(4000 * x[99]) and feats["initial_slope_N_m"] == pytest.approx(4000)
+
+
+def test_broken_through_keeps_every_measured_curve_whole_to_its_break():
+    from tomatodem.bending_features import break_index, broken_through
+    from tomatodem.brace_roots import read_curve, read_index
+    for row in read_index(DATA):
+        _, x, f = read_curve(row["path"])
+        assert broken_through(x, f) > break_index(x, f)

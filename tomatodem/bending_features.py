@@ -35,6 +35,8 @@ SLOPE_BAND = (0.10, 0.50)
 PRELOAD_MARGIN = 0.05
 BREAK_DROP = 0.10
 BREAK_TRAVEL_M = 20e-6
+BROKEN_FRACTION = 0.10
+BROKEN_TRAVEL_M = 100e-6
 
 BENDING_FEATURE_UNITS = {
     "initial_slope_N_m": "N/m", "contact_deflection_m": "m", "max_load_N": "N",
@@ -92,9 +94,28 @@ def work_to_max(deflection, load, slope: float, intercept: float, i0: int) -> fl
     return float(toe + np.trapezoid(f[i0:top + 1], x[i0:top + 1]))
 
 
+def broken_through(deflection, load, fraction: float = BROKEN_FRACTION, travel: float = BROKEN_TRAVEL_M) -> int:
+    """How many samples the specimen carried: up to and including the first sample from which the
+    load stays below ``fraction`` of the maximum so far over ``travel`` of further deflection (the
+    section is broken through), or all of them. What follows on a model's curve is the nose
+    pressing the broken halves against the supports, a rig's force, not the tissue's; a measured
+    curve ends at the testing machine's own break criterion before that."""
+    x, f = np.asarray(deflection, float), np.asarray(load, float)
+    so_far = np.maximum.accumulate(f)
+    low = (f < fraction * so_far) & (so_far > 0)
+    ends = np.searchsorted(x, x + travel, side="right")
+    for i in np.flatnonzero(low):
+        if ends[i] < f.size and low[i:ends[i]].all():
+            return int(i) + 1
+    return int(f.size)
+
+
 def bending_features(deflection_m, load_N) -> dict:
-    """The features of one curve (deflection in m, load in N), in BENDING_FEATURE_UNITS."""
+    """The features of one curve (deflection in m, load in N), in BENDING_FEATURE_UNITS, read on
+    the part of it the specimen carried (``broken_through``)."""
     x, f = np.asarray(deflection_m, float), np.asarray(load_N, float)
+    end = broken_through(x, f)
+    x, f = x[:end], f[:end]
     slope, intercept = initial_slope(x, f)
     i0, _ = slope_window(f)
     contact = -intercept / slope
@@ -109,5 +130,5 @@ def bending_features(deflection_m, load_N) -> dict:
     }
 
 
-__all__ = ["BENDING_FEATURE_UNITS", "BREAK_DROP", "BREAK_TRAVEL_M", "PRELOAD_MARGIN", "SLOPE_BAND", "bending_features",
-           "break_index", "initial_slope", "slope_window", "work_to_max"]
+__all__ = ["BENDING_FEATURE_UNITS", "BREAK_DROP", "BREAK_TRAVEL_M", "BROKEN_FRACTION", "BROKEN_TRAVEL_M", "PRELOAD_MARGIN",
+           "SLOPE_BAND", "bending_features", "break_index", "broken_through", "initial_slope", "slope_window", "work_to_max"]

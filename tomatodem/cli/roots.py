@@ -16,6 +16,7 @@ from .. import root_report
 from ..brace_roots import measured_roots, root_case
 from ..case import load_case
 from ..errors import CaseError
+from ..experiments import experiment
 from ..held_out import is_held_out
 from ..simulate import PackingCache, default_store, ensemble, simulate
 from ..solvers import SOLVERS
@@ -95,7 +96,9 @@ def _run(cases, labels, solver, store, jobs, progress):
         meta = {}
         if o.run is not None and o.run.folder is not None and (Path(o.run.folder) / "tomatodem-run.json").exists():
             meta = json.loads((Path(o.run.folder) / "tomatodem-run.json").read_text())
-        feats = o.features if o.ok else {}
+        # From the history, not the store's copy: a run stored under an older definition of the
+        # features (tomatodem.bending_features) is read with today's.
+        feats = experiment(TEST).features(o.history) if o.ok else {}
         rows.append({**label, "seed": case.meta.seed, "ok": bool(o.ok), "reason": "" if o.ok else str(o.reason),
                      "run_id": o.run_id if o.run is not None else "", "from_store": bool(o.run is not None and o.from_store),
                      "cpu_s": meta.get("cpu_s", float("nan")),

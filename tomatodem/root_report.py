@@ -146,8 +146,8 @@ def _calibration_md(r: dict) -> str:
               "| root | I (mm^4) | slope measured (N/mm) | fitted | z | run | max load measured (N) | fitted | z | run |",
               "|---|---|---|---|---|---|---|---|---|---|"]
     for t in r["training_roots"]:
-        run = {resp: (f"{t[f'confirmed_{resp}'] * scale:.2f} +- {np.nan_to_num(t[f'confirmed_{resp}_sd']) * scale:.2f}"
-                      if t["confirmed_packings"] else "-") for resp, scale in (("initial_slope_N_m", 1e-3), ("max_load_N", 1.0))}
+        run = {resp: _mean_sd(t[f"confirmed_{resp}"], t[f"confirmed_{resp}_sd"], t["confirmed_packings"], scale)
+               for resp, scale in (("initial_slope_N_m", 1e-3), ("max_load_N", 1.0))}
         lines.append(f"| {t['root']} | {t['I_mm4']:.2f} | {t['measured_initial_slope_N_m'] / 1e3:.2f} | "
                      f"{t['fitted_initial_slope_N_m'] / 1e3:.2f} | {t['z_initial_slope_N_m']:+.2f} | {run['initial_slope_N_m']} | "
                      f"{t['measured_max_load_N']:.2f} | {t['fitted_max_load_N']:.2f} | {t['z_max_load_N']:+.2f} | {run['max_load_N']} |")
@@ -155,6 +155,13 @@ def _calibration_md(r: dict) -> str:
         lines.append(f"\nThe calibrated case on the training roots, {resp}: mean log residual {c['mean_log_residual']:+.3f}, "
                      f"median abs error {100 * c['median_abs_rel_error']:.0f} %, R2 {c['r2']:.2f}.")
     return "\n".join(lines) + "\n"
+
+
+def _mean_sd(mean, sd, n, scale) -> str:
+    """``mean +- sd`` over packings, the mean alone for one packing, ``-`` for none."""
+    if not n:
+        return "-"
+    return f"{mean * scale:.2f}" + (f" +- {sd * scale:.2f}" if n > 1 else " (1 packing)")
 
 
 def calibration_text(r: dict) -> str:
@@ -323,9 +330,9 @@ def _validation_md(r: dict) -> str:
     for p in r["per_root"]:
         lines.append(
             f"| {p['root']} | {p['I_mm4']:.2f} | {p['packings']} | {p['measured_initial_slope_N_m'] / 1e3:.2f} | "
-            f"{p['model_initial_slope_N_m'] / 1e3:.2f} +- {np.nan_to_num(p['model_initial_slope_N_m_sd']) / 1e3:.2f} | "
+            f"{_mean_sd(p['model_initial_slope_N_m'], p['model_initial_slope_N_m_sd'], p['packings'], 1e-3)} | "
             f"{p['beam_median_modulus_initial_slope_N_m'] / 1e3:.2f} | {p['measured_max_load_N']:.2f} | "
-            f"{p['model_max_load_N']:.2f} +- {np.nan_to_num(p['model_max_load_N_sd']):.2f} | "
+            f"{_mean_sd(p['model_max_load_N'], p['model_max_load_N_sd'], p['packings'], 1.0)} | "
             f"{p['measured_deflection_at_max_m'] * 1e3:.2f} | {p['model_deflection_at_max_m'] * 1e3:.2f} | {p['cpu_s']:.0f} |")
     lines += ["", f"Runs: {r['runs']} ({r['failed_runs']} failed), {r['cpu_s_total'] / 60:.1f} CPU-min "
                   f"(estimated {r['cpu_s_estimated'] / 60:.1f})."]

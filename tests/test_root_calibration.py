@@ -253,6 +253,7 @@ def test_broken_through_cuts_the_rig_force_after_a_complete_failure():
     f = np.where(x < 1e-3, 4000 * x, 0.0)                 # a rise to 4 N, broken through at 1 mm
     f = np.where(x > 2.5e-3, 30000 * (x - 2.5e-3), f)      # the nose presses the halves on the supports
     f[5] = 0.0                                             # one sample of rattle at the start: no cut
+    f[10:25] = np.where(np.arange(10, 25) == 10, 0.5, 0.0)  # a bounce at first contact (0.5 N of 9): no cut
     end = broken_through(x, f)
     assert x[end - 1] == pytest.approx(1e-3, abs=1e-9)    # the first sample of the broken stretch, kept
     feats = bending_features(x, f)

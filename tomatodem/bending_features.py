@@ -37,6 +37,7 @@ BREAK_DROP = 0.10
 BREAK_TRAVEL_M = 20e-6
 BROKEN_FRACTION = 0.10
 BROKEN_TRAVEL_M = 100e-6
+BROKEN_LEAST = 0.20
 
 BENDING_FEATURE_UNITS = {
     "initial_slope_N_m": "N/m", "contact_deflection_m": "m", "max_load_N": "N",
@@ -97,12 +98,14 @@ def work_to_max(deflection, load, slope: float, intercept: float, i0: int) -> fl
 def broken_through(deflection, load, fraction: float = BROKEN_FRACTION, travel: float = BROKEN_TRAVEL_M) -> int:
     """How many samples the specimen carried: up to and including the first sample from which the
     load stays below ``fraction`` of the maximum so far over ``travel`` of further deflection (the
-    section is broken through), or all of them. What follows on a model's curve is the nose
+    section is broken through), that maximum at least ``BROKEN_LEAST`` of the curve's, or all. What follows on a model's curve is the nose
     pressing the broken halves against the supports, a rig's force, not the tissue's; a measured
     curve ends at the testing machine's own break criterion before that."""
     x, f = np.asarray(deflection, float), np.asarray(load, float)
     so_far = np.maximum.accumulate(f)
-    low = (f < fraction * so_far) & (so_far > 0)
+    # Only once the load has been a fair part of the curve's maximum: a bounce of the nose at first
+    # contact (a fast model's) falls to zero from a few per cent of it and is not a break.
+    low = (f < fraction * so_far) & (so_far >= BROKEN_LEAST * f.max()) & (so_far > 0)
     ends = np.searchsorted(x, x + travel, side="right")
     for i in np.flatnonzero(low):
         if ends[i] < f.size and low[i:ends[i]].all():
@@ -130,5 +133,5 @@ def bending_features(deflection_m, load_N) -> dict:
     }
 
 
-__all__ = ["BENDING_FEATURE_UNITS", "BREAK_DROP", "BREAK_TRAVEL_M", "BROKEN_FRACTION", "BROKEN_TRAVEL_M", "PRELOAD_MARGIN",
+__all__ = ["BENDING_FEATURE_UNITS", "BREAK_DROP", "BREAK_TRAVEL_M", "BROKEN_FRACTION", "BROKEN_LEAST", "BROKEN_TRAVEL_M", "PRELOAD_MARGIN",
            "SLOPE_BAND", "bending_features", "break_index", "broken_through", "initial_slope", "slope_window", "work_to_max"]

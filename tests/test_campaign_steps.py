@@ -2,11 +2,14 @@
 
 import pytest
 
-from tomatodem.campaign.steps import (CONFIRMATION_REACH, MIN_FRACTION_OF_CENTRE, bracket, bracketing_step,
-                                      centre_replicate_index, clamp_to_valid, coded_floor, confirmation_step,
-                                      extra_mids, factor_scale, path_step, response_surface_design, screen_design,
-                                      validation_features)
+from tomatodem.campaign.steps import (CONFIRMATION_REACH, MIN_FRACTION_OF_CENTRE, between_bounds, bracket,
+                                      bracketing_step, centre_replicate_index, clamp_to_valid, coded_floor,
+                                      coded_level, confirmation_step, extra_mids, factor_scale, natural_level,
+                                      optimised_meta, path_step, region_bounds, response_surface_design,
+                                      scales_note, screen_design, validation_features, within_bounds)
+from tomatodem.campaign.targets import load_targets
 from tomatodem.case import load_case
+from tomatodem.case.factors import Factor, factor
 from tomatodem.errors import CaseError
 
 
@@ -45,6 +48,68 @@ def test_extra_factors_have_their_own_ranges_and_are_clamped_to_valid_ones():
     assert extra_mids(["x3", "x24"]) == {"effects.void_pith.void_radius_m": 5e-4}
     clamped = clamp_to_valid({"bonds.contact_radius_factor": 2.4, "effects.void_pith.void_radius_m": -1e-4}, ["x23", "x24"])
     assert clamped == {"bonds.contact_radius_factor": 1.95, "effects.void_pith.void_radius_m": 0.0}
+
+
+# The contact modulus x22 on its log scale, 3.4e6..3.4e7 Pa, by hand: log10 3.4e6 = 6.531479,
+# log10 3.4e7 = 7.53148, so the middle is 7.03148 (10 ** 7.03148 = sqrt(3.4e6 x 3.4e7) = 1.07517e7 Pa)
+# and the half-width 0.5 decade: X = 0.5 is 10 ** 7.28148 = 1.91196e7 Pa; 2.2e7 Pa is
+# X = (log10 2.2e7 - 7.03148) / 0.5 = (7.34242 - 7.03148) / 0.5 = 0.62188.
+def test_log_factor_coded_and_natural_levels_by_hand():
+    case = load_case("paper-enhanced")
+    assert factor("x22").scale == "log" and factor("x23").scale == "linear"
+    mid, half = factor_scale(case, "x22", 0.2)
+    assert (mid, half) == pytest.approx((7.03148, 0.5), abs=1e-5)
+    levels = [natural_level(case, "x22", x, 0.2) for x in (-1, 0, 0.5, 1)]
+    assert levels == pytest.approx([3.4e6, 1.07517e7, 1.91196e7, 3.4e7], rel=1e-5)
+    assert coded_level(case, "x22", 2.2e7, 0.2) == pytest.approx(0.62188, abs=1e-5)
+    assert coded_level(case, "x22", natural_level(case, "x22", -0.3, 0.2), 0.2) == pytest.approx(-0.3)
+    assert extra_mids(["x22"]) == {"material.shear_modulus_Pa": pytest.approx(1.07517e7, rel=1e-5)}
+    # The screen runs the range's ends; the linear factors keep their arithmetic middle.
+    _, df = screen_design(case, ["x21", "x22", "x23", "x24"], 8, 0.2)
+    assert sorted(set(df["X22_natural"])) == pytest.approx([3.4e6, 3.4e7])
+    note = scales_note(["x3", "x22", "x23"])
+    assert set(note) == {"X22", "X23"} and note["X22"].startswith("log: X = (log10 material.shear_modulus_Pa")
+
+
+def test_log_factor_between_surface_bounds_is_a_geometric_spacing():
+    # A region 1e6..1e8 Pa on x22 and 1.0..1.5 on x23: X = -1, 0, 1 give 1e6, 1e7, 1e8 and 1.0, 1.25, 1.5.
+    bounds = [(1e6, 1e8), (1.0, 1.5)]
+    nat = between_bounds(["x22", "x23"], [[-1, -1], [0, 0], [1, 1], [0.5, 0.5]], bounds)
+    assert nat[:, 0] == pytest.approx([1e6, 1e7, 1e8, 10 ** 7.5])
+    assert nat[:, 1] == pytest.approx([1.0, 1.25, 1.5, 1.375])
+    assert within_bounds(["x22", "x23"], [10 ** 7.5, 1.375], bounds) == pytest.approx([0.5, 0.5])
+    df = response_surface_design(["X22", "X23", "X24"], [1e6, 1.0, 0.0], [1e8, 1.5, 1e-3], centre_points=1, seed=1)
+    assert sorted(set(df["X22_natural"].round(-3))) == pytest.approx([1e6, 1e7, 1e8])
+    # The path held at its bound widens by one coded unit on the design axis: a decade for x22 from 1e7.
+    import pandas as pd
+    path = pd.DataFrame({"X22_natural": [1e7, 1e7]})
+    assert region_bounds(path, {"low": 0, "high": 1}, ["X22"], {"X22": 1.0})["X22"] == pytest.approx((1e6, 1e8))
+
+
+def test_a_log_factor_refuses_what_its_scale_cannot_hold():
+    with pytest.raises(ValueError, match="positive"):
+        Factor("x99", "material.shear_modulus_Pa", "G", "Pa", low=0.0, high=1.0, valid=(0.0, 1.0), scale="log")
+    with pytest.raises(ValueError, match="scale"):
+        Factor("x99", "material.shear_modulus_Pa", "G", "Pa", low=1.0, high=2.0, scale="ln")
+    with pytest.raises(CaseError) as err:
+        factor("x22").to_design(-5.0)
+    assert err.value.field == "material.shear_modulus_Pa"
+    # Steps stay in the valid range whatever the scale.
+    assert clamp_to_valid({"material.shear_modulus_Pa": 1.0}, ["x22"]) == {"material.shear_modulus_Pa": 1e3}
+
+
+def test_optimised_meta_says_what_it_was_calibrated_to_and_how():
+    targets = load_targets("fig9", 0.002)
+    meta = optimised_meta("paper-enhanced-calibrated", "fig9", targets, 3, "liggghts", "quick", "ascent point 2")
+    assert meta["meta.name"] == "paper-enhanced-calibrated-fig9"
+    text = meta["meta.description"]
+    for t in targets:
+        assert f"{t.feature} {t.measured:g} {t.unit}" in text
+    assert "ascent point 2" in text and "3 packings" in text and len(text) <= 200
+    case = load_case("paper-enhanced-calibrated").with_values(meta)   # the schema takes both
+    assert case.get("meta.name") == meta["meta.name"] and "28.9 N" not in text.split("max_force_N")[0]
+    long = optimised_meta("x" * 80, "/tmp/My Peaks.csv", targets * 3, 3, "liggghts", "quick", "the surface's optimum")
+    assert long["meta.name"] == ("x" * 80 + "-my-peaks")[:64] and len(long["meta.description"]) == 200
 
 
 def test_screen_design_natural_levels_are_plus_minus_twenty_percent():

@@ -123,3 +123,22 @@ def test_full_factorial_when_factors_equal_base():
     d = FractionalFactorial.standard(5, 32)
     assert d.resolution == float("inf") and len(d.defining_relation[0]) == 0
     assert d.aliases(Effect(1), max_order=5) == []
+
+
+@pytest.mark.parametrize("factors,runs", [(4, 8), (6, 16), (7, 16), (8, 16), (16, 32)])
+def test_up_to_half_the_runs_the_default_design_clears_main_effects_of_two_factor_interactions(factors, runs):
+    # Resolution IV exists for up to runs / 2 factors. Checked on the design matrix itself, apart
+    # from the GF(2) algebra: every main-effect column is orthogonal to every two-factor product.
+    d = FractionalFactorial.standard(factors, runs)
+    assert d.resolution == 4
+    m = d.matrix
+    for i in range(factors):
+        for j, k in itertools.combinations(range(factors), 2):
+            assert abs(m[:, i] @ (m[:, j] * m[:, k])) == 0, (i, j, k)
+
+
+def test_beyond_half_the_runs_main_effects_alias_two_factor_interactions():
+    m = FractionalFactorial.standard(9, 16).matrix
+    assert FractionalFactorial.standard(9, 16).resolution == 3
+    assert any(abs(m[:, i] @ (m[:, j] * m[:, k])) == 16
+               for i in range(9) for j, k in itertools.combinations(range(9), 2))

@@ -99,6 +99,23 @@ def _targets_section(summary: dict) -> list[str]:
     ]
 
 
+def _resolution_words(resolution) -> str:
+    if resolution >= 5:
+        return "main effects and two-factor interactions clear of each other"
+    if resolution >= 4:
+        return "main effects clear of two-factor interactions, which are aliased with each other"
+    return "main effects aliased with two-factor interactions"
+
+
+def _scales_lines(scales: dict) -> list[str]:
+    """How each extra factor's coded level maps to its natural value (a log factor's X is linear
+    in log10 of it)."""
+    if not scales:
+        return []
+    return ["Coded levels of the extra factors (X = -1 and +1 the screen's low and high):", "",
+            *[f"- {name}: {text}" for name, text in scales.items()], ""]
+
+
 def _main_effects(folder: Path) -> list[str]:
     """Which factor moves which Fig. 9 number, effect ± its standard error (from the packings)."""
     eff = pd.read_csv(folder / "main_effects.csv")
@@ -170,10 +187,11 @@ def write_report(folder: Path, summary: dict) -> Path:
         "",
         f"{screen['design']['runs']} points × {cfg['packings']} packings, {len(screen['design']['factors'])} "
         f"factors (x1..x21 at ±{cfg['half_range']:.0%}, x22.. over their own ranges), resolution "
-        f"{screen['design']['resolution']} (main effects aliased with two-factor interactions: see "
+        f"{screen['design']['resolution']} ({_resolution_words(screen['design']['resolution'])}: see "
         "`campaign.json` for every alias set). Each Fig. 9 number has its ANOVA against the packings' pure error "
         f"(`screen_anova_<number>.csv`, {screen['pure_error_df']} df).",
         "",
+        *_scales_lines(screen.get("scales", {})),
         *_main_effects(folder),
         f"{screen['note']}. The paper found X3, X8 and X21 on the largest force alone (Table 3).",
         "",

@@ -44,7 +44,7 @@ from .. import reference, stiffness
 from ..case import load_case
 from ..case.factors import ALL_FACTORS, EXTRA_FACTORS, FACTORS, factor, with_factor_values
 from ..doe.anova import analyse_screen
-from ..doe.levels import bounded_to_natural, natural_column_name, natural_to_bounded
+from ..doe.levels import natural_column_name
 from ..doe.plots import half_normal_plot
 from ..errors import CaseError
 from ..jsonsafe import plain
@@ -443,6 +443,7 @@ class Campaign:
                     f"steepest objective go on: {', '.join(carried)}")
         self.say(f"  {note}")
         return {"design": design.describe(), "aliases": design.main_effect_aliases(),
+                "scales": steps.scales_note(self.codes),
                 "analysis": {f: a.to_dict() for f, a in analyses.items()},
                 "pure_error_ms": pure_ms, "pure_error_df": (n - 1) * cfg.screen_runs,
                 "significant": significant, "carried": carried, "note": note,
@@ -472,12 +473,13 @@ class Campaign:
         rows, held = [], []
         for i in range(cfg.ascent_points):
             coded = i * step * direction
-            wanted = {factor(c).field: mid + x * unit for c, (mid, unit), x in zip(codes, scales, coded)}
+            wanted = {factor(c).field: steps.natural_level(self.centre, c, x, cfg.half_range)
+                      for c, x in zip(codes, coded)}
             natural = steps.clamp_to_valid(wanted, codes)
             held += steps.held_at_bound(wanted, natural, codes, point=i + 1)
             row = {"point": i + 1}
-            for c, (mid, unit) in zip(codes, scales):
-                row[code_name(c)] = (natural[factor(c).field] - mid) / unit
+            for c in codes:
+                row[code_name(c)] = steps.coded_level(self.centre, c, natural[factor(c).field], cfg.half_range)
             for c in codes:
                 row[natural_column_name(code_name(c))] = natural[factor(c).field]
             rows.append(row)
@@ -550,7 +552,7 @@ class Campaign:
         solution = least_squares_optimum(list(models.values()), [t.measured for t in fitted], sigma)
         point = solution["point"]
         bounds = list(zip(low, high))
-        natural = bounded_to_natural(np.atleast_2d(point), bounds)[0]
+        natural = steps.between_bounds(codes, point, bounds)[0]
         optimum = {n: float(v) for n, v in zip(factors, natural)}
         self.surface_models = models
         self.surface_sigma = sigma
@@ -606,12 +608,12 @@ class Campaign:
         target = self.targets_fitted[0]
         rows, packings, held = [], [], []
         while True:
-            natural = bounded_to_natural(np.atleast_2d(point), bounds)[0]
+            natural = steps.between_bounds(codes, point, bounds)[0]
             wanted = {factor(c).field: float(v) for c, v in zip(codes, natural)}
             values = steps.clamp_to_valid(wanted, codes)
             if values != wanted:   # the point actually run, so the next step starts from it
                 held += steps.held_at_bound(wanted, values, codes, run=len(rows))
-                point = natural_to_bounded(np.array([values[factor(c).field] for c in codes]), bounds)
+                point = steps.within_bounds(codes, [values[factor(c).field] for c in codes], bounds)
             row = {"run": len(rows), **{n: float(x) for n, x in zip(factors, point)},
                    **{natural_column_name(n): values[factor(c).field] for c, n in zip(codes, factors)}}
             means, long = self._run_points(pd.DataFrame([row]), [with_factor_values(self.centre, values)],
@@ -682,6 +684,10 @@ class Campaign:
                  + (f", {cfg.validation_segment_length_m * 1e3:g} mm segment" if cfg.validation_segment_length_m else ""))
         codes = [n.lower() for n in confirmation["optimum"]]
         optimised = with_factor_values(self.centre, {factor(c).field: v for c, v in zip(codes, confirmation["optimum"].values())})
+        fb = confirmation.get("fallback")
+        chosen = f"{fb['step']} point {fb['index']}" if fb else "the surface's optimum"
+        optimised = optimised.with_values(steps.optimised_meta(
+            self.published.meta.name, cfg.targets, self.targets, cfg.packings, cfg.solver, cfg.fidelity, chosen))
         (self.folder / "optimised.toml").write_text(optimised.to_toml())
         others = {"pre_optimised": self.centre, "traditional": self.traditional}
         if cfg.recentre:

@@ -5,6 +5,8 @@ and the validation errors. No runs, no files."""
 from __future__ import annotations
 
 import itertools
+import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -12,7 +14,7 @@ import pandas as pd
 from ..case.factors import factor
 from ..case.schema import rule_at
 from ..doe.bbd import box_behnken
-from ..doe.levels import bounded_to_natural, natural_column_name
+from ..doe.levels import bounded_to_natural, natural_column_name, natural_to_bounded
 from ..doe.screen import FractionalFactorial
 from ..errors import CaseError
 
@@ -23,19 +25,63 @@ def code_name(code: str) -> str:
 
 
 def factor_scale(case, code: str, half_range: float) -> tuple[float, float]:
-    """(mid, half-width) of a factor's coded unit, natural = mid + X x half-width: the paper's
-    factors +-``half_range`` of the case's value, an extra factor (x22..) its own range."""
+    """(mid, half-width) of a factor's coded unit on its design axis (``Factor.to_design``: log10
+    for a log factor), design value = mid + X x half-width: the paper's factors +-``half_range``
+    of the case's value, an extra factor (x22..) its own range."""
     f = factor(code)
     if f.low is not None:
-        return (f.low + f.high) / 2, (f.high - f.low) / 2
+        lo, hi = f.to_design(f.low), f.to_design(f.high)
+        return (lo + hi) / 2, (hi - lo) / 2
     centre = float(case.get(f.field))
     return centre, half_range * abs(centre)
 
 
+def natural_level(case, code: str, coded: float, half_range: float) -> float:
+    """The natural value of a factor at a coded level of the screen's scale."""
+    mid, unit = factor_scale(case, code, half_range)
+    return factor(code).from_design(mid + unit * coded)
+
+
+def coded_level(case, code: str, natural: float, half_range: float) -> float:
+    """The inverse of ``natural_level``."""
+    mid, unit = factor_scale(case, code, half_range)
+    return (factor(code).to_design(natural) - mid) / unit
+
+
+def between_bounds(codes: list[str], coded, bounds) -> np.ndarray:
+    """Natural levels of coded points in a region given by natural (low, high) per factor: X = -1
+    and +1 at the bounds, linear between them on each factor's design axis (log10 for a log factor)."""
+    fs = [factor(c) for c in codes]
+    axis = [(f.to_design(lo), f.to_design(hi)) for f, (lo, hi) in zip(fs, bounds)]
+    design = np.atleast_2d(bounded_to_natural(np.atleast_2d(coded), axis))
+    return np.column_stack([[f.from_design(v) for v in design[:, j]] for j, f in enumerate(fs)])
+
+
+def within_bounds(codes: list[str], natural, bounds) -> np.ndarray:
+    """The inverse of ``between_bounds`` (one point)."""
+    fs = [factor(c) for c in codes]
+    axis = [(f.to_design(lo), f.to_design(hi)) for f, (lo, hi) in zip(fs, bounds)]
+    return natural_to_bounded(np.array([f.to_design(v) for f, v in zip(fs, natural)]), axis)
+
+
 def extra_mids(codes: list[str]) -> dict[str, float]:
-    """{case field: middle of its range} of the extra factors among ``codes``: the campaign's
-    centre sits in the middle of each extra factor's screening range."""
-    return {factor(c).field: (factor(c).low + factor(c).high) / 2 for c in codes if factor(c).low is not None}
+    """{case field: middle of its range} of the extra factors among ``codes`` (on its design
+    axis: the geometric middle of a log factor's): the campaign's centre sits there."""
+    return {factor(c).field: natural_level(None, c, 0.0, 0.0) for c in codes if factor(c).low is not None}
+
+
+def scales_note(codes: list[str]) -> dict[str, str]:
+    """{design column: how its coded level maps to the natural value}, for the report and JSON."""
+    out = {}
+    for c in codes:
+        f = factor(c)
+        if f.low is None:
+            continue
+        mid = natural_level(None, c, 0.0, 0.0)
+        unit = factor_scale(None, c, 0.0)[1]
+        value = f"log10 {f.field} - log10 {mid:.4g}" if f.scale == "log" else f"{f.field} - {mid:.4g}"
+        out[code_name(c)] = f"{f.scale}: X = ({value}) / {unit:.4g}, {f.low:g}..{f.high:g} {f.unit}".rstrip()
+    return out
 
 
 def screen_design(case, codes: list[str], n_runs: int, half_range: float) -> tuple[FractionalFactorial, pd.DataFrame]:
@@ -44,8 +90,8 @@ def screen_design(case, codes: list[str], n_runs: int, half_range: float) -> tup
     design = FractionalFactorial.standard(len(codes), n_runs, names=[code_name(c) for c in codes])
     df = design.frame()
     for c in codes:
-        mid, unit = factor_scale(case, c, half_range)
-        df[natural_column_name(code_name(c))] = mid + unit * df[code_name(c)].to_numpy(float)
+        df[natural_column_name(code_name(c))] = [natural_level(case, c, x, half_range)
+                                                 for x in df[code_name(c)].to_numpy(float)]
     return design, df
 
 
@@ -117,10 +163,11 @@ def region_bounds(path: pd.DataFrame, bracket: dict, names: list[str], units: di
     """The response-surface region of each factor: from its level at the bracket's low point to
     the one at its high point. A factor held at a bound at both (or one the path does not move)
     would have an empty region; it reaches to the path's nearest distinct level on the inner
-    side, or failing that one coded unit (``units``, natural) each way inside its valid range,
-    so the surface still spans it."""
+    side, or failing that one coded unit (``units``, on the factor's design axis) each way inside
+    its valid range, so the surface still spans it."""
     out = {}
     for n in names:
+        f = factor(n.lower())
         col = path[natural_column_name(n)].to_numpy(float)
         a, c = col[bracket["low"]], col[bracket["high"]]
         lo, hi = min(a, c), max(a, c)
@@ -132,7 +179,8 @@ def region_bounds(path: pd.DataFrame, bracket: dict, names: list[str], units: di
             elif lo <= lo_ok and above.size:
                 hi = float(above.min())
             else:
-                lo, hi = max(lo - units[n], lo_ok), min(hi + units[n], hi_ok)
+                lo = max(f.from_design(f.to_design(lo) - units[n]), lo_ok)
+                hi = min(f.from_design(f.to_design(hi) + units[n]), hi_ok)
         out[n] = (float(lo), float(hi))
     return out
 
@@ -157,20 +205,27 @@ def response_surface_design(factors: list[str], low: list[float], high: list[flo
     """Box-Behnken for three or more factors; for one or two (where no Box-Behnken exists) the
     3^k full factorial, which is the face-centred design with the same three levels."""
     if len(factors) >= 3:
-        return box_behnken(factors, low, high, centre_points=centre_points, seed=seed)
+        return with_natural_columns(box_behnken(factors, low, high, centre_points=centre_points, seed=seed),
+                                    factors, low, high)
     grid = np.array(list(itertools.product((-1, 0, 1), repeat=len(factors))), float)
     extra = np.zeros((max(centre_points - 1, 0), len(factors)))
     coded = np.vstack([grid, extra])
     order = np.random.default_rng(seed).permutation(len(coded))
     df = pd.DataFrame({"run_order": np.arange(1, len(coded) + 1), "std_order": order + 1})
     coded = coded[order]
-    bounds = list(zip(low, high))
-    natural = bounded_to_natural(coded, bounds)
     for j, f in enumerate(factors):
         df[f] = coded[:, j].astype(int)
+    return with_natural_columns(df, factors, low, high)
+
+
+def with_natural_columns(df: pd.DataFrame, factors: list[str], low, high) -> pd.DataFrame:
+    """The design's natural columns from its coded ones, between the bounds on each factor's own
+    axis (``between_bounds``: a log factor's levels are equal ratios)."""
+    natural = between_bounds([f.lower() for f in factors], df[factors].to_numpy(float), list(zip(low, high)))
+    out = df.copy()
     for j, f in enumerate(factors):
-        df[natural_column_name(f)] = natural[:, j]
-    return df
+        out[natural_column_name(f)] = natural[:, j]
+    return out
 
 
 def centre_replicate_index(df: pd.DataFrame, factors: list[str]) -> np.ndarray:
@@ -240,3 +295,16 @@ def validation_features(values_by_feature: dict[str, list[float]], measured: dic
         s = summary(values)
         out[name] = {"measured": measured[name], **s, "error_pct": 100 * relative_error(s["mean"], measured[name])}
     return out
+
+
+def optimised_meta(case_name: str, targets_spec: str, targets, packings: int, solver: str, fidelity: str,
+                   chosen: str) -> dict[str, str]:
+    """meta.name and meta.description of a campaign's optimised.toml: what it was calibrated to
+    (every target's measured value) and how (the entry, the ensemble, the point chosen), instead
+    of the centre case's own words. Within the schema's limits (name pattern, 200 characters)."""
+    tag = Path(str(targets_spec)).stem if str(targets_spec).endswith(".csv") else str(targets_spec)
+    name = re.sub(r"[^a-z0-9._-]+", "-", f"{case_name}-{tag}".lower()).strip("-._")[:64] or "optimised"
+    to = ", ".join(f"{t.feature} {t.measured:g} {t.unit}" for t in targets)
+    text = f"Calibrated by tomatodem calibrate to {to}; {chosen}, {packings} packings a point, {solver} {fidelity}"
+    text = "".join(ch if " " <= ch <= "~" else "?" for ch in text)
+    return {"meta.name": name, "meta.description": text if len(text) <= 200 else text[:197] + "..."}

@@ -9,10 +9,18 @@ which none of the paper's 21 does once the separation rule breaks the bonds (doc
 Each has its own screening range (``low``, ``high``: X = -1 and +1, natural = mid + X x half-width)
 instead of +-20 % of the case's value, because a void pith starts at 0 and a contact radius
 factor lives in [1, 2]; and a ``valid`` range from the case schema that no step may leave.
+
+An extra factor declares its ``scale``: ``linear`` (natural = mid + X x half-width) or ``log``
+(the same on log10 of the natural value: natural = 10 ** (m + X h), m and h the middle and
+half-width of [log10 low, log10 high]), for a quantity screened over a decade, where equal steps
+should be equal ratios (the contact modulus x0.1..x1: the first-peak time moved +0.38 s at x0.3
+and +0.93 s at x0.1, issue 19). Every coded <-> natural map of the campaign goes through
+``Factor.to_design`` / ``Factor.from_design``.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ..errors import CaseError
@@ -21,6 +29,7 @@ _PAIRS = ("pith_pith", "pith_xylem", "xylem_xylem", "xylem_epidermis", "epidermi
 _QUANTITIES = (("kn_N_m3", "K_n", "N/m3"), ("ks_N_m3", "K_s", "N/m3"),
                ("sigma_max_Pa", "sigma", "Pa"), ("tau_max_Pa", "tau", "Pa"))
 DEFAULT_HALF_RANGE = 0.2
+SCALES = ("linear", "log")
 
 
 @dataclass(frozen=True)
@@ -32,6 +41,24 @@ class Factor:
     low: float | None = None     # screening range of an extra factor (x22..); None: +-half_range of the centre
     high: float | None = None
     valid: tuple[float, float] | None = None   # the case schema's range (an extra factor's steps stay in it)
+    scale: str = "linear"        # "log": the coded level is linear in log10 of the natural value
+
+    def __post_init__(self):
+        if self.scale not in SCALES:
+            raise ValueError(f"factor {self.code}: scale must be one of {', '.join(SCALES)}, got {self.scale!r}")
+        if self.scale == "log" and not (self.low is not None and self.low > 0 and (self.valid or (1, 1))[0] > 0):
+            raise ValueError(f"factor {self.code}: a log scale needs a positive screening range and valid range")
+
+    def to_design(self, natural: float) -> float:
+        """The natural value on the axis the coded level is linear in (log10 for a log factor)."""
+        if self.scale == "log":
+            if not natural > 0:
+                raise CaseError(self.field, f"must be > 0 on factor {self.code}'s log scale, got {natural!r}")
+            return math.log10(natural)
+        return float(natural)
+
+    def from_design(self, value: float) -> float:
+        return 10.0 ** value if self.scale == "log" else float(value)
 
 
 def _build() -> dict[str, Factor]:
@@ -55,8 +82,10 @@ FACTORS: dict[str, Factor] = _build()
 # Valid ranges: the schema's, narrowed where the geometry refuses more: a contact radius factor of
 # 2.0 would let the paper cases' pith bond to the epidermis across the 0.75 mm xylem.
 EXTRA_FACTORS: dict[str, Factor] = {
+    # x0.1..x1 of Table 2's 34 MPa on a log scale (centre 10.75 MPa): G x0.1 put the first peak at
+    # 2.69 +- 0.12 s at an unchanged force, the only single factor that reached 2.63 s (issue 19).
     "x22": Factor("x22", "material.shear_modulus_Pa", "particle shear (contact) modulus G", "Pa",
-                  low=1.0e7, high=3.4e7, valid=(1e3, 1e12)),
+                  low=3.4e6, high=3.4e7, valid=(1e3, 1e12), scale="log"),
     "x23": Factor("x23", "bonds.contact_radius_factor", "contact radius factor (bonding and separation break)", "",
                   low=1.25, high=1.75, valid=(1.0, 1.95)),
     "x24": Factor("x24", "effects.void_pith.void_radius_m", "void pith radius", "m",

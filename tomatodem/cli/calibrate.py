@@ -32,7 +32,8 @@ def result_document(summary: dict) -> dict:
     ``validation.features.<name>`` with measured, mean, sd, n and error_pct."""
     val = summary["validation"]
     return {"report": summary["report"], "targets": summary["targets"], "packings": summary["config"]["packings"],
-            "stiffness_scale": summary["recentre"]["scale"], "optimum": summary["confirmation"]["optimum"],
+            "stiffness_scale": summary["recentre"]["scale"], "factor_scales": summary["screen"].get("scales", {}),
+            "optimum": summary["confirmation"]["optimum"],
             "validation": {"seeds": val["seeds"], "segment_length_m": val["segment_length_m"],
                            "objective": val["objective"], "features": val["features"]},
             "runs": summary["runs"]}

@@ -62,10 +62,11 @@ def schema(as_json):
     for name, spec in EFFECTS.items():
         rows += list(_rows(f"effects.{name}.", spec))
     factors = [{"code": f.code, "field": f.field, "label": f.label, "unit": f.unit, "low": f.low, "high": f.high,
-                "valid": f.valid} for f in ALL_FACTORS.values()]
+                "valid": f.valid, "scale": f.scale} for f in ALL_FACTORS.values()]
     text = "\n".join(f"{r['field']:<40} {r['allowed']:<45} {r['doc']}" for r in rows)
-    text += "\n\nCalibration factors (x1..x21 screened at +-20 % of the case's value, x22.. over low..high):\n" + "\n".join(
+    text += "\n\nCalibration factors (x1..x21 screened at +-20 % of the case's value, x22.. over low..high, on a linear or log10 scale):\n" + "\n".join(
         f"{f['code']:<4} {f['field']:<36} {f['label']}"
-        + (f" [{f['low']:g} .. {f['high']:g}; valid {f['valid'][0]:g} .. {f['valid'][1]:g}]" if f["low"] is not None else "")
+        + (f" [{f['low']:g} .. {f['high']:g} {f['scale']}; valid {f['valid'][0]:g} .. {f['valid'][1]:g}]"
+           if f["low"] is not None else "")
         for f in factors)
     emit({"fields": rows, "factors": factors}, as_json, text=text)

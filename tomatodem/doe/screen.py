@@ -57,7 +57,26 @@ def default_generators(n_factors: int, n_runs: int) -> list[str]:
         for order in range(n_base, 1, -1)
         for combo in itertools.combinations(base, order)
     ]
-    return base + interactions[: n_factors - n_base]
+    falling = interactions[: n_factors - n_base]
+    # Odd-order generators only: every defining word then has even length >= 4, resolution IV,
+    # which the falling order misses for 6..8 factors in 16 runs (abcd and abc multiply to a
+    # word of length 3). Taken when it resolves more; the paper's 21 in 32 keeps the falling order.
+    odd = [g for g in interactions if len(g) % 2][: n_factors - n_base]
+    if len(odd) == n_factors - n_base and _shortest_word(odd, base) > _shortest_word(falling, base):
+        return base + odd
+    return base + falling
+
+
+def _shortest_word(generators: list[str], base: list[str]) -> float:
+    """The resolution of base + generators: the shortest word of the defining relation (the
+    GF(2) span of one word per generator, a mask over base letters and generated factors)."""
+    words = [sum(1 << base.index(ch) for ch in g) | 1 << (len(base) + i) for i, g in enumerate(generators)]
+    if len(words) > 16:   # 2^16 words at most; beyond, the falling order's long words are the safe choice
+        return 0.0
+    span = [0]
+    for w in words:
+        span += [x ^ w for x in span]
+    return float(min((x.bit_count() for x in span[1:]), default=math.inf))
 
 
 @dataclass(frozen=True)

@@ -101,6 +101,11 @@ def test_validation_runs_on_held_out_packings_of_the_longer_segment(campaign):
     optimised = load_case(camp.folder / "optimised.toml")
     for n, v in summary["confirmation"]["optimum"].items():
         assert optimised.get(factor(n.lower()).field) == pytest.approx(v)
+    # It says what it was calibrated to, not the centre case's words.
+    assert optimised.get("meta.name") == "paper-enhanced-fig9"
+    assert "first_peak_force_N 20.8 N" in optimised.get("meta.description")
+    assert "max_force_time_s 3.93 s" in optimised.get("meta.description")
+    assert summary["screen"]["scales"]["X23"].startswith("linear: X = (bonds.contact_radius_factor - 1.5) / 0.25")
     doc = json.loads(json.dumps(result_document({**summary, "report": "report.md"})))
     measured = {"first_peak_force_N": 20.8, "first_peak_time_s": 2.63, "max_force_N": 28.9, "max_force_time_s": 3.93}
     for name, value in measured.items():

@@ -62,6 +62,11 @@ def result_document(summary: dict) -> dict:
               help=f"Comma-separated factor codes to screen (default: x1..x{len(ALL_FACTORS)}; `tomatodem case schema` lists them).")
 @click.option("--screen-runs", type=click.IntRange(4, 1024), default=32, show_default=True,
               help="Points of the two-level screen (a power of two above the number of factors).")
+@click.option("--max-factors", type=click.IntRange(1, 24), default=3, show_default=True,
+              help="At most this many significant screen factors go on to the path and the surface (the paper: 3; "
+                   "2 makes the surface a 3^2 factorial of 9 points instead of a 13-point Box-Behnken).")
+@click.option("--ascent-points", type=click.IntRange(2, 100), default=6, show_default=True,
+              help="Points of the steepest path (the paper: 6).")
 @click.option("--baseline", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Folder of a finished --targets max-force campaign: its held-out validation is the baseline row "
                    "of this report's Fig. 9 table.")
@@ -76,7 +81,7 @@ def result_document(summary: dict) -> dict:
 @cluster_options
 @json_option
 def calibrate(case_name, traditional_case, solver, fidelity, jobs, targets, target, packings, validation_packings,
-              validation_length_m, factors, screen_runs, baseline, store, folder, runner, allow_failed, no_recentre,
+              validation_length_m, factors, screen_runs, max_factors, ascent_points, baseline, store, folder, runner, allow_failed, no_recentre,
               no_progress, as_json):
     """Re-centre -> screen -> steepest descent -> response surfaces -> optimum -> held-out validation -> report."""
     if target is not None and targets != MAX_FORCE:
@@ -92,6 +97,7 @@ def calibrate(case_name, traditional_case, solver, fidelity, jobs, targets, targ
                                 allow_failed=allow_failed, recentre=not no_recentre, targets=targets, packings=packings,
                                 validation_packings=validation_packings,
                                 validation_segment_length_m=validation_length_m, screen_runs=screen_runs,
+                                max_factors=max_factors, ascent_points=ascent_points,
                                 baseline=str(baseline) if baseline else None)
         if target is not None:
             config.target_N = target

@@ -166,3 +166,20 @@ def test_bracketing_step_interpolates_between_the_closest_runs_on_either_side():
 def test_confirmation_refuses_a_flat_surface():
     with pytest.raises(CaseError, match="confirmation"):
         confirmation_step([0.0], [0.0], 1.0, 28.9)
+
+
+def test_the_reports_verdict_per_fig9_number_and_the_packings_its_scatter_needs():
+    from tomatodem.campaign.report import _verdict_lines, packings_for_se
+
+    # (2.5 / (0.02 x 20.8))^2 = 6.0096^2 = 36.1 -> 37 packings; (0.11 / (0.02 x 2.63))^2 = 4.37 -> 5.
+    assert packings_for_se(2.5, 20.8) == 37 and packings_for_se(0.11, 2.63) == 5
+    assert packings_for_se(float("nan"), 20.8) is None
+    feats = {"first_peak_force_N": dict(measured=20.8, mean=25.31, sd=2.5, n=5, error_pct=21.7),
+             "first_peak_time_s": dict(measured=2.63, mean=2.60, sd=0.11, n=5, error_pct=1.14),
+             "max_force_N": dict(measured=28.9, mean=29.0, sd=0.5, n=5, error_pct=0.35),
+             "max_force_time_s": dict(measured=3.93, mean=1.936, sd=0.11, n=5, error_pct=50.7)}
+    text = "\n".join(_verdict_lines(feats))
+    assert "first_peak_force_N: **not met**: the mean misses by 21.7 %" in text and "(37 packings" in text
+    # se = 0.11 / sqrt(5) = 0.0492 s = 1.87 % of 2.63 s: met; 0.5 / sqrt(5) = 0.224 N = 0.77 %: met.
+    assert "first_peak_time_s: **met**" in text and "max_force_N: **met**" in text
+    assert "max_force_time_s: **not met**: the mean misses by 50.7 % (> 5 %)\n" in text + "\n"

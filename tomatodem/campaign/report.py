@@ -133,6 +133,39 @@ def _main_effects(folder: Path) -> list[str]:
             "the screened range:", "", *lines, ""]
 
 
+# Issue 19's acceptance: each held-out mean within 5 % of the measured value, its standard error
+# at most 2 % of it.
+ACCEPT_ERROR_PCT = 5.0
+ACCEPT_SE_PCT = 2.0
+
+
+def packings_for_se(sd: float, measured: float, se_pct: float = ACCEPT_SE_PCT) -> int | None:
+    """Packings for a standard error of the mean of ``se_pct`` % of the measured value at this sd:
+    n = (sd / (se_pct / 100 x measured))^2, rounded up (None without an sd)."""
+    if not (math.isfinite(sd) and measured):
+        return None
+    return max(2, math.ceil((sd / (se_pct / 100 * abs(measured))) ** 2))
+
+
+def _verdict_lines(feats: dict) -> list[str]:
+    """Plainly, per Fig. 9 number: met or not (error of the mean, its standard error), and the
+    packings its scatter needs for the standard error."""
+    out = []
+    for k in FEATURES:
+        f = feats[k]
+        se = f["sd"] / math.sqrt(f["n"]) if f["n"] > 1 and math.isfinite(f["sd"]) else float("nan")
+        se_pct = 100 * se / abs(f["measured"]) if math.isfinite(se) else float("nan")
+        met_error, met_se = f["error_pct"] <= ACCEPT_ERROR_PCT, se_pct <= ACCEPT_SE_PCT
+        need = packings_for_se(f["sd"], f["measured"])
+        verdict = ("**met**" if met_error and met_se else "**not met**: " + "; ".join(
+            [*([] if met_error else [f"the mean misses by {f['error_pct']:.1f} % (> {ACCEPT_ERROR_PCT:g} %)"]),
+             *([] if met_se else [f"its standard error is {_fmt(se_pct)} % (> {ACCEPT_SE_PCT:g} %)"])]))
+        out.append(f"- {k}: {verdict}" + (f" ({need} packings of this length for a {ACCEPT_SE_PCT:g} % standard "
+                                          f"error at this sd)" if need and not met_se else ""))
+    return [f"Against issue 19's acceptance (mean within {ACCEPT_ERROR_PCT:g} %, standard error at most "
+            f"{ACCEPT_SE_PCT:g} % of the measured value):", "", *out, ""]
+
+
 def _validation_section(folder: Path, val: dict) -> list[str]:
     feats = val["features"]
     lines = ["| Fig. 9 number | measured | ours: mean ± sd (n) | error of the mean | se of the mean |",
@@ -153,6 +186,7 @@ def _validation_section(folder: Path, val: dict) -> list[str]:
         "",
         *lines,
         "",
+        *_verdict_lines(feats),
         "Beside the paper's models (Fig. 9) and ours (the optimum over the held-out packings; the other models "
         "on the first held-out packing only, for context):",
         "",

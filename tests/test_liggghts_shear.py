@@ -147,3 +147,18 @@ def test_a_blunt_blade_with_a_short_fillet_runs(tmp_path, angle_deg):
                         features=experiment("blade_shear").features, progress=False)
     assert result.ok, result.reason
     assert len(TEMPLATE.read(result.folder).table) > 10
+
+
+def test_a_contact_modulus_below_liggghts_soft_limit_runs(tmp_path):
+    # G = 1.5 MPa, nu = 0.34: E = 4.0 MPa, below the 5e6 Pa Debian's LIGGGHTS refuses in SI units unless
+    # the deck says `soft_particles yes` (the log-scaled x22's steepest path went there, issue 19). Above
+    # the limit the deck is unchanged (tests/test_decks.py).
+    case = load_case("paper-enhanced").with_values({"fidelity.segment_length_m": 2e-3, "test.stroke_m": 2e-4,
+                                                    "material.shear_modulus_Pa": 1.5e6})
+    request = deck_request(case, "liggghts", PackingCache(tmp_path).specimen(case))
+    assert "\nsoft_particles  yes\n" in request.files["deck.lmp"].decode()
+    assert "soft_particles" not in deck_request(CASE, "liggghts", PackingCache(tmp_path).specimen(CASE)).files[
+        "deck.lmp"].decode()
+    (result,) = run_all(tmp_path, [request], jobs=1, features=experiment("blade_shear").features, progress=False)
+    assert result.ok, result.reason
+    assert len(TEMPLATE.read(result.folder).table) > 10

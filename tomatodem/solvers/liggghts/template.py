@@ -24,6 +24,8 @@ from ...frames import frame_every, write_frame_setup
 from ...specimen.bonds import separation_factors
 from .bondfile import write_bond_file
 
+LIGGGHTS_SOFT_LIMIT_PA = 5e6   # global_properties.cpp: youngsModulus >= 5e6 required for SI units
+
 HISTORY_FILE = "history.txt"
 BREAKS_FILE = "breaks.csv"
 
@@ -154,6 +156,10 @@ class LiggghtsTemplate:
             "liggghts/shear.lmp.j2", title=kind.description,
             n_stem_types=n_stem, steel_type=n_stem + 1, n_types=n_stem + 1,
             youngs=[e_stem] * n_stem + [e_steel],
+            # LIGGGHTS refuses a Young's modulus below 5e6 Pa in SI units unless told (a guard, not
+            # physics; the step is ours, docs/architecture.md §2): a contact modulus G of 1.9 MPa and
+            # less (the log-scaled x22's path, issue 19).
+            soft=min(e_stem, e_steel) < LIGGGHTS_SOFT_LIMIT_PA,
             poisson=[mat.poisson_ratio] * n_stem + [steel.poisson_ratio],
             restitution=pair_matrix(n_stem, contact.stem_stem.restitution, contact.stem_steel.restitution),
             friction=pair_matrix(n_stem, contact.stem_stem.static_friction, contact.stem_steel.static_friction),

@@ -15,7 +15,8 @@ JOBS ?= $(shell nproc)
 # three significant factors, x13 and the three that set the travel to failure (x22-x24) in 8
 # points; validated on 5 held-out packings of a 25 mm segment (docs/campaign.md).
 CALIBRATE_ARGS := --case paper-enhanced-calibrated --no-recentre --targets fig9 --solver liggghts --fidelity quick \
-	--factors x3,x8,x13,x21,x22,x23,x24 --screen-runs 8 --packings 3 --validation-packings 5 --validation-length 0.025
+	--factors x21,x22,x23,x24 --screen-runs 8 --packings 2 --max-factors 2 --ascent-points 4 \
+	--validation-packings 5 --validation-length 0.025
 
 .PHONY: setup apt venv launcher test calibrate bench decks clean
 

@@ -13,11 +13,11 @@ JOBS ?= $(shell nproc)
 # The whole measured test (Fig. 9's two peaks) on ensembles of 2 packings, starting from the
 # single-number calibration's optimum (already re-centred, so no step 0), screening the bond
 # radius and the three that set the travel to failure (x22 contact modulus on log10, x23, x24)
-# in 8 points (resolution IV); 2 factors go on; validated on 5 held-out packings of a 25 mm
+# in 8 points (resolution IV); 2 factors go on; validated on 10 held-out packings of a 25 mm
 # segment (docs/campaign.md; the second campaign of docs/journal.md, issue 19).
 CALIBRATE_ARGS := --case paper-enhanced-calibrated --no-recentre --targets fig9 --solver liggghts --fidelity quick \
 	--factors x21,x22,x23,x24 --screen-runs 8 --packings 2 --max-factors 2 --ascent-points 4 \
-	--validation-packings 5 --validation-length 0.025
+	--validation-packings 10 --validation-length 0.025
 
 .PHONY: setup apt venv launcher test calibrate bench decks clean
 

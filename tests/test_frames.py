@@ -56,15 +56,22 @@ def series(request, tmp_path_factory):
     solver = request.param
     tmp = tmp_path_factory.mktemp(f"frames-{solver}")
     (tmp / "case.toml").write_text(tiny_case().to_toml())
-    proc = subprocess.run([str(ROOT / ".venv" / "bin" / "tomatodem"), "shear", "--solver", solver, "--case", "case.toml",
-                           "--store", "store", "--frames", str(FRAMES), "--vtk", "vtk", "--no-progress", "--json"],
-                          cwd=tmp, capture_output=True, text=True, timeout=900)
+    report, got, folder = _run_with_series(tmp, "shear", solver, FRAMES)
+    return {"solver": solver, "report": report, "parts": got, "folder": folder, "tmp": tmp}
+
+
+def _run_with_series(cwd: Path, command: str, solver: str, frames: int):
+    """``tomatodem COMMAND`` on ./case.toml with frames and --vtk; its report, the series read
+    back with VTK's own reader, and the run folder."""
+    proc = subprocess.run([str(ROOT / ".venv" / "bin" / "tomatodem"), command, "--solver", solver, "--case", "case.toml",
+                           "--store", "store", "--frames", str(frames), "--vtk", "vtk", "--no-progress", "--json"],
+                          cwd=cwd, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
-    got = json.loads(subprocess.run([DEBIAN_PYTHON, "-c", _READ_WITH_VTK, report["pvd"]], cwd=tmp,
-                                    capture_output=True, text=True, check=True).stdout)
-    folder = Path(report["run_folder"]) if Path(report["run_folder"]).is_absolute() else tmp / report["run_folder"]
-    return {"solver": solver, "report": report, "parts": got, "folder": folder, "tmp": tmp}
+    parts = json.loads(subprocess.run([DEBIAN_PYTHON, "-c", _READ_WITH_VTK, report["pvd"]], cwd=cwd,
+                                      capture_output=True, text=True, check=True).stdout)
+    folder = Path(report["run_folder"]) if Path(report["run_folder"]).is_absolute() else cwd / report["run_folder"]
+    return report, parts, folder
 
 
 def _by_part(parts, name):
@@ -298,3 +305,29 @@ def test_bonds_that_break_before_the_next_frame_were_the_more_loaded(series):
     assert len(compared) >= 2
     for breaking, surviving in compared:
         assert breaking > surviving
+
+
+def test_a_bending_run_writes_the_same_series_with_the_nose_and_supports_as_its_tools(tmp_path):
+    beam = load_case(ROOT / "reference" / "measured" / "tiny-bending-beam.toml").with_values({"bending.stroke_m": 0.15e-3})
+    (tmp_path / "case.toml").write_text(beam.to_toml())
+    report, parts, folder = _run_with_series(tmp_path, "bend", "liggghts", 3)
+    meta = json.loads((folder / "run.json").read_text())
+    steps = frame_steps(meta["n_steps"], meta["frame_every"])
+    particles = _by_part(parts, "particles")
+    assert len(particles) == len(steps) >= 3
+    assert all(p["points"] == report["particles"] for p in particles)
+    nose, supports = _by_part(parts, "blade"), _by_part(parts, "anvil")
+    # The nose moves down by its travel; the supports stay.
+    drop = nose[0]["first_point"][2] - nose[-1]["first_point"][2]
+    assert drop == pytest.approx(steps[-1] * meta["dt_s"] * meta["blade_velocity_m_s"], rel=1e-9)
+    assert supports[0]["first_point"] == supports[-1]["first_point"] and supports[0]["polys"] > 0
+
+
+def test_vtk_without_frames_is_refused_naming_the_field(tmp_path):
+    beam = load_case(ROOT / "reference" / "measured" / "tiny-bending-beam.toml")
+    (tmp_path / "beam.toml").write_text(beam.to_toml())
+    proc = subprocess.run([str(ROOT / ".venv" / "bin" / "tomatodem"), "bend", "--solver", "liggghts", "--case", "beam.toml",
+                           "--store", "store", "--vtk", "vtk", "--no-progress"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and "output.frames" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "vtk").exists() and not (tmp_path / "store").exists()

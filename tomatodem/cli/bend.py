@@ -12,6 +12,7 @@ from ..errors import CaseError
 from ..history import save_csv
 from ..simulate import default_store, simulate
 from ..solvers import SOLVERS
+from ._frames import frames_options, with_frames, write_pvd
 from ._output import emit, json_option
 
 TEST = "three_point_bending"
@@ -39,26 +40,29 @@ def bending_case(case_name: str, table: Path | None, specimen: str | None):
               help="Folder for history.csv (default: ./bend-<case>-<solver>).")
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run store (default: $TOMATODEM_STORE or ./runs).")
+@frames_options
 @click.option("--no-progress", is_flag=True)
 @json_option
-def bend(solver, case_name, table, specimen, out, store, no_progress, as_json):
+def bend(solver, case_name, table, specimen, out, store, frames, vtk_dir, no_progress, as_json):
     """Run the three-point bending test of CASE (or of one root of a table) on SOLVER; print
     the curve's features (initial slope, maximum load and its deflection, load at break, work)."""
-    case = bending_case(case_name, table, specimen)
+    case = with_frames(bending_case(case_name, table, specimen), frames, vtk_dir)
     out = out or Path(f"bend-{case.meta.name}-{solver}")
     (outcome,) = simulate([case], solver, store=store or default_store(), test=TEST, labels=[{"command": "bend"}],
                           jobs=1, progress=not no_progress)
     result, spec, history = outcome.run, outcome.specimen, outcome.history
     out.mkdir(parents=True, exist_ok=True)
     save_csv(history, out / "history.csv")
+    pvd = write_pvd(result.folder, vtk_dir)
     feats = result.features
     report = {"case": case.meta.name, "description": case.meta.description, "solver": solver, "test": TEST,
               "run_id": result.run_id, "from_store": result.from_store, "run_folder": str(result.folder),
               "history_csv": str(out / "history.csv"), "particles": len(spec.radii), "bonds": len(spec.bonds),
-              "features": feats}
+              "features": feats, "pvd": None if pvd is None else str(pvd)}
     text = "\n".join([f"{case.meta.name}: {case.meta.description}",
                       f"run {result.run_id[:12]} ({'from the store' if result.from_store else 'ran'}), "
                       f"{len(spec.radii)} particles, {len(spec.bonds)} bonds"]
                      + [f"  {k:<28} {v:.6g}" for k, v in feats.items()]
-                     + [f"curve: {out / 'history.csv'}"])
+                     + [f"curve: {out / 'history.csv'}"]
+                     + ([] if pvd is None else [f"ParaView: {pvd}"]))
     emit(report, as_json, text=text)

@@ -6,12 +6,10 @@ import click
 
 from ..case import load_case
 from ..curves import plot_force_curves
-from ..errors import CaseError
-from ..frames import read_frames
 from ..history import save_csv
 from ..simulate import default_store, full_length, simulate
 from ..solvers import SOLVERS
-from ..vtk_series import write_series
+from ._frames import frames_options, with_frames, write_pvd
 from ._output import emit, json_option
 
 
@@ -23,10 +21,7 @@ from ._output import emit, json_option
 @click.option("--full-length", "whole", is_flag=True, help="The whole stem (paper fidelity) instead of the case's preset.")
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run store (default: $TOMATODEM_STORE or ./runs).")
-@click.option("--frames", type=click.IntRange(0, 10000), default=None,
-              help="Particle frames the solver writes during the run (sets output.frames; 0 = none).")
-@click.option("--vtk", "vtk_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Write the run's frames as a ParaView time series (run.pvd) into this folder.")
+@frames_options
 @click.option("--no-progress", is_flag=True)
 @json_option
 def shear(solver, case_name, out, whole, store, frames, vtk_dir, no_progress, as_json):
@@ -34,10 +29,7 @@ def shear(solver, case_name, out, whole, store, frames, vtk_dir, no_progress, as
     case = load_case(case_name)
     if whole:
         case = full_length(case)
-    if frames is not None:
-        case = case.with_values({"output.frames": frames})
-    if vtk_dir is not None and not case.output.frames:
-        raise CaseError("output.frames", "--vtk needs frames: pass --frames N (N >= 1) or set output.frames")
+    case = with_frames(case, frames, vtk_dir)
     out = out or Path(f"shear-{case.meta.name}-{solver}")
     (outcome,) = simulate([case], solver, store=store or default_store(), labels=[{"command": "shear"}], jobs=1,
                           progress=not no_progress)
@@ -46,7 +38,7 @@ def shear(solver, case_name, out, whole, store, frames, vtk_dir, no_progress, as
     save_csv(history, out / "history.csv")
     plot_force_curves({f"{case.meta.name} ({solver})": history.table}, out / "force.png",
                       title=f"Blade shear test, {len(specimen.radii)} particles")
-    pvd = None if vtk_dir is None else write_series(read_frames(result.folder), vtk_dir)
+    pvd = write_pvd(result.folder, vtk_dir)
     feats = result.features
     report = {"case": case.meta.name, "description": case.meta.description, "solver": solver, "run_id": result.run_id, "from_store": result.from_store,
               "run_folder": str(result.folder), "history_csv": str(out / "history.csv"),

@@ -29,13 +29,20 @@ def bending_case(case_name: str, table: Path | None, specimen: str | None):
     return root_case(case, find_root(read_table(table), specimen, table.name))
 
 
+def specimen_options(command):
+    """``--specimen-table FILE --specimen ID``: one root of a measured table (``bending_case``)."""
+    command = click.option("--specimen", default=None,
+                           help="The root's ID in the table: Row-PPlant-WWhorl-Root-WR, e.g. 1267-P2-W1-1-MWR.")(command)
+    return click.option("--specimen-table", "table", type=click.Path(dir_okay=False, exists=True, path_type=Path),
+                        default=None, help="Per-root table (CSV with Row, Plant, WR_number, Root, WR, ao, bo, ai2, bi2, "
+                                           "UL): the case at one root's section.")(command)
+
+
 @click.command()
 @click.option("--solver", type=click.Choice(SOLVERS), required=True)
 @click.option("--case", "case_name", default="maize-brace-root", show_default=True,
               help="Built-in case name or TOML file (with a [bending] section).")
-@click.option("--specimen-table", "table", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
-              help="Per-root table (CSV with Row, Plant, WR_number, Root, WR, ao, bo, ai2, bi2, UL).")
-@click.option("--specimen", default=None, help="The root's ID in the table: Row-PPlant-WWhorl-Root-WR, e.g. 1267-P2-W1-1-MWR.")
+@specimen_options
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Folder for history.csv (default: ./bend-<case>-<solver>).")
 @click.option("--store", type=click.Path(file_okay=False, path_type=Path), default=None,

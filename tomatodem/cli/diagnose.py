@@ -5,7 +5,6 @@ from pathlib import Path
 
 import click
 
-from ..case import load_case
 from ..diagnosis import report
 from ..diagnosis.pictures import before_after
 from ..diagnosis.core import GRID_POINTS, MAX_EFFECTS, PACKINGS, Simulator, diagnose as run_diagnosis
@@ -18,7 +17,7 @@ from ..simulate import default_store
 from ..solvers import SOLVERS
 from ..jsonsafe import plain
 from ._output import emit, json_option
-from .bend import bending_case
+from .bend import bending_case, specimen_options
 
 
 def _positive(field, value):
@@ -35,9 +34,7 @@ def _positive(field, value):
 @click.option("--solver", type=click.Choice(SOLVERS), default="liggghts", show_default=True)
 @click.option("--test", type=click.Choice(list(KINDS)), default="blade_shear", show_default=True,
               help="The test the measured data come from.")
-@click.option("--specimen-table", "table", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
-              help="three_point_bending: per-root table (CSV with Row, Plant, WR_number, Root, WR, ao, bo, ai2, bi2, UL).")
-@click.option("--specimen", default=None, help="three_point_bending: the root's ID in the table, e.g. 1267-P1-W1-2-BWR.")
+@specimen_options
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Folder for report.md, PNGs, diagnosis.json and diagnosed-case.toml (default: ./diagnosis-<case>).")
 @click.option("--candidate", "candidates", multiple=True, type=click.Choice(list(EFFECTS_CATALOG)),
@@ -67,7 +64,7 @@ def diagnose(case_name, measured_path, solver, test, table, specimen, out, candi
     """Fit each missing effect to MEASURED, keep the one that beats the noise, report before/after."""
     if table is not None and test != "three_point_bending":
         raise CaseError("--specimen-table", "a root of a table is a bending specimen: give --test three_point_bending")
-    case = bending_case(case_name, table, specimen) if table is not None or specimen is not None else load_case(case_name)
+    case = bending_case(case_name, table, specimen)
     _positive("peak-force-sd", force_sd_N)
     _positive("peak-time-sd", time_sd_s)
     measured = load_measured(measured_path, tool(case, test).speed_m_s)
